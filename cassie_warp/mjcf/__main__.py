@@ -1,0 +1,3 @@
+from cassie_warp.mjcf.build import main
+
+main()
