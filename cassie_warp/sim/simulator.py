@@ -204,7 +204,8 @@ class CassieSim:
         self._foot_kinematics()
         wp.launch(kernels.accumulate_foot_speed, dim=(self.num_worlds, 2), inputs=[self.foot_vel], outputs=[self.foot_speed])
 
-    def _simulate(self) -> None:
+    def simulate(self) -> None:
+        """One policy period of physics, without graph capture (callers may capture it)."""
         self.foot_force.zero_()
         self.foot_speed.zero_()
         for _ in range(self.substeps):
@@ -220,11 +221,11 @@ class CassieSim:
             if self.device.is_cuda and self.cfg.use_cuda_graph:
                 if self.graph is None:
                     with wp.ScopedCapture() as capture:
-                        self._simulate()
+                        self.simulate()
                     self.graph = capture.graph
                 wp.capture_launch(self.graph)
             else:
-                self._simulate()
+                self.simulate()
 
     # ------------------------------------------------------------------ resets
     def apply_reset(self) -> None:

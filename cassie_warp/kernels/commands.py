@@ -1,0 +1,192 @@
+"""Footstep commands U = (L, theta), step frequency, and the per-step clock/command stage.
+
+A command is the offset from a foot's touchdown to that foot's next touchdown, in polar form
+relative to the reference heading (theta > 0 to the left). At a foot's clock touchdown its step
+error is measured against its target, and its next command takes effect: target = touchdown
+position + offset(U).
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from cassie_warp.kernels.clock import advance_phase, crossed_touchdown, leg_phase
+from cassie_warp.kernels.wmath import PI, rotate2, wrap_angle
+
+wp.set_module_options({"enable_backward": False})
+
+# Command modes (CommandCfg.mode) and gamma modes (CommandCfg.gamma_mode), as kernel integers.
+MODE_TRAIN = wp.constant(0)
+MODE_CONSTANT = wp.constant(1)
+MODE_SEQUENCE = wp.constant(2)
+MODE_RANDOM_INCREMENT = wp.constant(3)
+GAMMA_SAMPLED = wp.constant(0)
+GAMMA_FIXED = wp.constant(1)
+GAMMA_LINEAR = wp.constant(2)
+GAMMA_HEURISTIC = wp.constant(3)
+GAMMA_EXTERNAL = wp.constant(4)
+
+
+@wp.struct
+class CommandParams:
+    mode: int
+    gamma_mode: int
+    resample_prob: float
+    length_lo: float
+    length_hi: float
+    angle_lo: float
+    angle_hi: float
+    ratio_lo: float
+    ratio_hi: float
+    gamma_lo: float
+    gamma_hi: float
+    turn_lo: float
+    turn_hi: float
+    fixed_gamma: float
+    fixed_ratio: float
+    increment_length: float
+    increment_angle: float
+    min_increment: float
+    avg_weight: float
+    cycle_steps: float
+    policy_dt: float
+
+
+@wp.func
+def command_offset(command: wp.vec2, heading: float) -> wp.vec2:
+    """World-frame ground-plane offset of a polar command (L, theta) under a heading."""
+    return wp.vec2(command[0] * wp.cos(heading + command[1]), command[0] * wp.sin(heading + command[1]))
+
+
+@wp.func
+def command_point(command: wp.vec2) -> wp.vec2:
+    """Cartesian point (x forward, y left) of a command, heading-relative."""
+    return rotate2(wp.vec2(command[0], 0.0), command[1])
+
+
+@wp.func
+def gamma_linear(length: float, length_max: float, gamma_min: float, gamma_max: float) -> float:
+    """gamma = (1 - L / L_max)(gamma_max - gamma_min) + gamma_min: longer steps, slower clock."""
+    return (1.0 - wp.clamp(length / length_max, 0.0, 1.0)) * (gamma_max - gamma_min) + gamma_min
+
+
+@wp.func
+def gamma_heuristic(average: wp.vec2, target: wp.vec2) -> float:
+    """The paper's step-frequency heuristic from the moving-average command and the new target."""
+    delta = wp.length(target - average)
+    if delta < 0.2:
+        return 1.0
+    if average[0] >= target[0] and wp.abs(wrap_angle(average[1] - target[1])) <= PI / 10.0:
+        return (average[0] / wp.max(target[0], 1e-3)) * (average[0] / wp.max(target[0], 1e-3))
+    return 1.0 / ((0.8 + delta) * (0.8 + delta))
+
+
+@wp.func
+def sample_command(rng: wp.uint32, p: CommandParams) -> wp.vec2:
+    return wp.vec2(wp.randf(rng, p.length_lo, p.length_hi), wp.randf(rng, p.angle_lo, p.angle_hi))
+
+
+@wp.func
+def increment_command(previous: wp.vec2, rng: wp.uint32, p: CommandParams) -> wp.vec2:
+    """U_next = U_prev + dU, dU uniform; redraw an increment that moves the command by less than
+    ``min_increment`` metres, and keep L within its range."""
+    best = previous
+    for _ in range(16):
+        du = wp.vec2(
+            wp.randf(rng, -p.increment_length, p.increment_length),
+            wp.randf(rng, -p.increment_angle, p.increment_angle),
+        )
+        candidate = wp.vec2(wp.clamp(previous[0] + du[0], p.length_lo, p.length_hi), wrap_angle(previous[1] + du[1]))
+        best = candidate
+        if wp.length(command_point(candidate) - command_point(previous)) >= p.min_increment:
+            return candidate
+    return best
+
+
+@wp.func
+def next_command(
+    world: int,
+    foot: int,
+    p: CommandParams,
+    rng: wp.uint32,
+    pending: wp.vec2,
+    previous: wp.vec2,
+    constant_cmd: wp.array[wp.vec2],
+    sequence_cmd: wp.array3d[wp.vec2],
+    sequence_index: int,
+) -> wp.vec2:
+    if p.mode == MODE_CONSTANT:
+        return constant_cmd[world]
+    if p.mode == MODE_SEQUENCE:
+        n = sequence_cmd.shape[2]
+        return sequence_cmd[world, foot, wp.min(sequence_index, n - 1)]
+    if p.mode == MODE_RANDOM_INCREMENT:
+        return increment_command(previous, rng, p)
+    return pending
+
+
+@wp.kernel
+def clock_and_commands(
+    # Params:
+    p: CommandParams,
+    seed: int,
+    step_counter_in: wp.array[int],
+    # Inputs:
+    foot_pos_in: wp.array2d[wp.vec3],
+    constant_cmd_in: wp.array[wp.vec2],
+    sequence_cmd_in: wp.array3d[wp.vec2],
+    external_gamma_in: wp.array[float],
+    # State (read and updated):
+    phase: wp.array[float],
+    gamma: wp.array[float],
+    swing_ratio: wp.array[float],
+    heading: wp.array[float],
+    turn_rate: wp.array[float],
+    pending_cmd: wp.array[wp.vec2],
+    foot_cmd: wp.array2d[wp.vec2],
+    last_cmd: wp.array[wp.vec2],
+    cmd_average: wp.array[wp.vec2],
+    target: wp.array2d[wp.vec2],
+    td_count: wp.array2d[int],
+    # Out:
+    touchdown_out: wp.array2d[int],
+    step_error_out: wp.array2d[float],
+):
+    """Advance the clock; at each foot's touchdown measure its step error and issue its next command."""
+    w = wp.tid()
+    rng = wp.rand_init(seed, (step_counter_in[0] * 2 + 1) * 1000003 + w)
+    heading[w] = heading[w] + turn_rate[w] * p.policy_dt
+    old_phase = phase[w]
+    new_phase = advance_phase(old_phase, gamma[w], p.cycle_steps)
+    phase[w] = new_phase
+    for foot in range(2):
+        touchdown_out[w, foot] = 0
+        step_error_out[w, foot] = 0.0
+        if not crossed_touchdown(leg_phase(old_phase, foot), leg_phase(new_phase, foot)):
+            continue
+        xy = wp.vec2(foot_pos_in[w, foot][0], foot_pos_in[w, foot][1])
+        touchdown_out[w, foot] = 1
+        step_error_out[w, foot] = wp.length(xy - target[w, foot])
+        command = next_command(
+            w, foot, p, rng, pending_cmd[w], last_cmd[w], constant_cmd_in, sequence_cmd_in, td_count[w, foot]
+        )
+        td_count[w, foot] = td_count[w, foot] + 1
+        if p.gamma_mode == GAMMA_FIXED:
+            gamma[w] = p.fixed_gamma
+        elif p.gamma_mode == GAMMA_LINEAR:
+            gamma[w] = gamma_linear(command[0], p.length_hi, p.gamma_lo, p.gamma_hi)
+        elif p.gamma_mode == GAMMA_HEURISTIC:
+            gamma[w] = gamma_heuristic(cmd_average[w], command)
+            cmd_average[w] = (1.0 - p.avg_weight) * cmd_average[w] + p.avg_weight * command
+        elif p.gamma_mode == GAMMA_EXTERNAL:
+            gamma[w] = external_gamma_in[w]
+        foot_cmd[w, foot] = command
+        last_cmd[w] = command
+        target[w, foot] = xy + command_offset(command, heading[w])
+
+    if p.mode == MODE_TRAIN and wp.randf(rng) < p.resample_prob:
+        swing_ratio[w] = wp.randf(rng, p.ratio_lo, p.ratio_hi)
+        if p.gamma_mode == GAMMA_SAMPLED:
+            gamma[w] = wp.randf(rng, p.gamma_lo, p.gamma_hi)
+        pending_cmd[w] = sample_command(rng, p)
+        turn_rate[w] = wp.randf(rng, p.turn_lo, p.turn_hi)
