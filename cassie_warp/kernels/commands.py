@@ -151,6 +151,8 @@ def clock_and_commands(
     # Out:
     touchdown_out: wp.array2d[int],
     step_error_out: wp.array2d[float],
+    stats_out: wp.array[int],
+    step_error_sum_out: wp.array[float],
 ):
     """Advance the clock; at each foot's touchdown measure its step error and issue its next command."""
     w = wp.tid()
@@ -165,8 +167,11 @@ def clock_and_commands(
         if not crossed_touchdown(leg_phase(old_phase, foot), leg_phase(new_phase, foot)):
             continue
         xy = wp.vec2(foot_pos_in[w, foot][0], foot_pos_in[w, foot][1])
+        error = wp.length(xy - target[w, foot])
         touchdown_out[w, foot] = 1
-        step_error_out[w, foot] = wp.length(xy - target[w, foot])
+        step_error_out[w, foot] = error
+        wp.atomic_add(stats_out, 3, 1)
+        wp.atomic_add(step_error_sum_out, 0, error)
         command = next_command(
             w, foot, p, rng, pending_cmd[w], last_cmd[w], constant_cmd_in, sequence_cmd_in, td_count[w, foot]
         )

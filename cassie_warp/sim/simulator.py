@@ -83,7 +83,12 @@ class CassieSim:
             self.state_1 = self.model.state()
             self.control = self.model.control()
             self._allocate()
-            self.reset_qpos.assign(np.tile(robot.STANDING_QPOS, (num_worlds, 1)).astype(np.float32))
+            standing = robot.STANDING_QPOS.copy()
+            if cfg.test_stand:
+                # The stand's weld holds the pelvis at its qpos0 pose; starting elsewhere would
+                # yank the robot there (0.5 m) in the first steps.
+                standing[:7] = self.solver.mj_model.qpos0[:7]
+            self.reset_qpos.assign(np.tile(standing, (num_worlds, 1)).astype(np.float32))
             self.reset_qvel.zero_()
             self.world_mask.fill_(True)
             self.apply_reset()

@@ -1,0 +1,380 @@
+"""The footstep-constrained Cassie environment as an rsl-rl ``VecEnv``; orchestration only.
+
+One policy step launches, in order: actions -> PD setpoints, the physics substeps, the clock and
+command stage, rewards and terminations, resets of finished worlds, observations. On CUDA the
+whole step is one captured graph, replayed without a host sync.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import warp as wp
+from tensordict import TensorDict
+
+from cassie_warp import robot
+from cassie_warp.config import REWARD_TERMS, EnvCfg
+from cassie_warp.kernels import actions as action_kernels
+from cassie_warp.kernels import commands, events, observations, rewards
+from cassie_warp.kernels.clock import vonmises_cdf_gain
+from cassie_warp.sim import CassieSim
+from cassie_warp.state import STAT_EPISODES, STAT_FALLS, STAT_NONFINITE, STAT_TOUCHDOWNS, EnvBuffers
+
+from rsl_rl.env import VecEnv
+
+_COMMAND_MODES = {"train": 0, "constant": 1, "sequence": 2, "random_increment": 3}
+_GAMMA_MODES = {"sampled": 0, "fixed": 1, "linear": 2, "heuristic": 3, "external": 4}
+# Decay of the running step-error and fall-rate estimates reported every step in extras["log"].
+_LOG_DECAY = 0.98
+
+
+class CassieFootstepEnv(VecEnv):
+    """N Cassies walking to commanded footsteps. Observations: ``policy`` (42) and ``critic``."""
+
+    def __init__(self, cfg: EnvCfg, device: str | None = None):
+        cfg.validate()
+        self.cfg = cfg
+        self.wp_device = wp.get_device(device)
+        self.device = "cpu" if self.wp_device.is_cpu else f"cuda:{self.wp_device.ordinal}"
+        self.num_envs = cfg.num_envs
+        self.num_actions = robot.NU
+        self.max_episode_length = cfg.termination.episode_steps
+        n = self.num_envs
+        with wp.ScopedDevice(self.wp_device):
+            self.sim = CassieSim(cfg.sim, n, self.wp_device)
+            self.buf = EnvBuffers.allocate(n, len(REWARD_TERMS))
+            self._make_params()
+            self._copy_nominal_dynamics()
+            self._standing_qpos = wp.array(robot.STANDING_QPOS, dtype=float)
+            self._motor_qpos = wp.array(robot.MOTOR_QPOS, dtype=int)
+            self._measured_qpos = wp.array(robot.MEASURED_QPOS, dtype=int)
+            self._measured_qvel = wp.array(robot.MEASURED_QVEL, dtype=int)
+            self._neutral = wp.array(robot.NEUTRAL_MOTOR_POS, dtype=float)
+            self.buf.external_gamma.fill_(1.0)
+            self.buf.external_ratio.fill_(cfg.commands.fixed_swing_ratio)
+        if self.wp_device.is_cuda:
+            # One stream for Warp and torch: the captured step and the learner then order
+            # themselves without explicit synchronisation.
+            torch.cuda.set_stream(wp.stream_to_torch(self.wp_device.stream))
+        self._torch_views()
+        self._log_state = torch.zeros(4, device=self.device)
+        self._graph = None
+        self.reset()
+
+    # ------------------------------------------------------------------ set-up
+    def _make_params(self) -> None:
+        c, r, t, o = self.cfg.commands, self.cfg.rewards, self.cfg.termination, self.cfg.observations
+        kappa_gain = vonmises_cdf_gain(self.cfg.clock.kappa)
+        cp = commands.CommandParams()
+        cp.mode, cp.gamma_mode = _COMMAND_MODES[c.mode], _GAMMA_MODES[c.gamma_mode]
+        cp.resample_prob = c.resample_prob
+        cp.length_lo, cp.length_hi = c.step_length
+        cp.angle_lo, cp.angle_hi = c.step_angle
+        cp.ratio_lo, cp.ratio_hi = c.swing_ratio
+        cp.gamma_lo, cp.gamma_hi = c.gamma
+        cp.turn_lo, cp.turn_hi = c.turn_rate
+        cp.fixed_gamma, cp.fixed_ratio = c.fixed_gamma, c.fixed_swing_ratio
+        cp.increment_length, cp.increment_angle = c.increment_length, c.increment_angle
+        cp.min_increment, cp.avg_weight = c.min_increment, c.heuristic_avg_weight
+        cp.cycle_steps, cp.policy_dt = self.cfg.clock.cycle_steps, self.cfg.sim.policy_dt
+        self.command_params = cp
+
+        rp = rewards.RewardParams()
+        rp.weights = rewards.vec10(*[getattr(r, name) for name in REWARD_TERMS])
+        rp.force_scale, rp.speed_scale = r.force_scale, r.speed_scale
+        rp.step_error_scale, rp.progress_gain = r.step_error_scale, r.progress_gain
+        rp.small_step, rp.kappa_gain = c.small_step, kappa_gain
+        rp.substeps, rp.policy_dt = float(self.sim.substeps), self.cfg.sim.policy_dt
+        rp.min_height, rp.max_tilt, rp.episode_steps = t.min_pelvis_height, t.max_tilt, t.episode_steps
+        self.reward_params = rp
+
+        op = observations.ObsParams()
+        op.noise = int(o.noise)
+        op.ang_vel_noise, op.quat_noise = o.ang_vel_noise, o.quat_noise
+        op.joint_pos_noise, op.joint_vel_noise = o.joint_pos_noise, o.joint_vel_noise
+        op.kappa_gain, op.force_scale, op.substeps = kappa_gain, r.force_scale, float(self.sim.substeps)
+        self.obs_params = op
+
+        d = self.cfg.randomization
+        ep = events.ResetParams()
+        ep.randomize = int(d.enabled)
+        ep.mass_lo, ep.mass_hi = d.mass_scale
+        ep.damping_lo, ep.damping_hi = d.damping_scale
+        ep.friction_lo, ep.friction_hi = d.friction_scale
+        ep.com_lo, ep.com_hi = d.pelvis_com_offset
+        ep.delay_lo, ep.delay_hi = d.torque_delay
+        ep.nominal_delay = int(round(0.5 * (d.torque_delay[0] + d.torque_delay[1])))
+        ep.joint_noise, ep.pelvis_vel_noise = d.init_joint_noise, d.init_pelvis_vel
+        ep.pelvis_body = self._mj_body_id(robot.PELVIS_BODY)
+        self.reset_params = ep
+
+    def _mj_body_id(self, name: str) -> int:
+        mjm = self.sim.solver.mj_model
+        return next(i for i in range(mjm.nbody) if mjm.body(i).name.endswith("_" + name))
+
+    def _copy_nominal_dynamics(self) -> None:
+        m = self.sim.solver.mjw_model
+        self._nominal = {
+            name: wp.array(getattr(m, name).numpy()[0], dtype=getattr(m, name).dtype)
+            for name in ("body_mass", "body_inertia", "body_ipos", "dof_damping", "geom_friction")
+        }
+
+    def _torch_views(self) -> None:
+        b = self.buf
+        self.obs_policy = wp.to_torch(b.policy_obs)
+        self.obs_critic = wp.to_torch(b.critic_obs)
+        self.rewards = wp.to_torch(b.reward)
+        self.terminated = wp.to_torch(b.terminated)
+        self.time_outs = wp.to_torch(b.time_out)
+        self.actions = wp.to_torch(b.action)
+        self._episode_step = wp.to_torch(b.episode_step)
+        self._terms = wp.to_torch(b.terms)
+        self._step_error = wp.to_torch(b.step_error)
+        self._touchdown = wp.to_torch(b.touchdown)
+
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        return self._episode_step
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        # The kernels keep reading the same buffer, so copy rather than rebind.
+        self._episode_step.copy_(value.to(self._episode_step))
+
+    # ------------------------------------------------------------------ stages
+    def _reset_selected(self) -> None:
+        """Reset the worlds in ``sim.world_mask``: state, dynamics, clock, commands, targets."""
+        b, sim, m = self.buf, self.sim, self.sim.solver.mjw_model
+        nom = self._nominal
+        wp.launch(
+            events.reset_worlds,
+            dim=self.num_envs,
+            inputs=[
+                self.reset_params,
+                self.command_params,
+                self.cfg.seed,
+                b.step_counter,
+                self._standing_qpos,
+                self._motor_qpos,
+                b.constant_cmd,
+                b.external_gamma,
+                b.external_ratio,
+                nom["body_mass"],
+                nom["body_inertia"],
+                nom["body_ipos"],
+                nom["dof_damping"],
+                nom["geom_friction"],
+                sim.world_mask,
+            ],
+            outputs=[
+                sim.reset_qpos,
+                sim.reset_qvel,
+                sim.torque_delay,
+                m.body_mass,
+                m.body_inertia,
+                m.body_ipos,
+                m.dof_damping,
+                m.geom_friction,
+                b.phase,
+                b.gamma,
+                b.swing_ratio,
+                b.heading,
+                b.turn_rate,
+                b.pending_cmd,
+                b.foot_cmd,
+                b.last_cmd,
+                b.cmd_average,
+                b.td_count,
+                b.episode_step,
+                b.episode_terms,
+                b.prev_action,
+                b.prev_torque,
+            ],
+        )
+        sim.apply_reset()
+        wp.launch(
+            events.init_targets,
+            dim=self.num_envs,
+            inputs=[sim.world_mask, sim.foot_pos, b.foot_cmd, b.heading, sim.qpos, sim.qvel],
+            outputs=[b.target, b.prev_pelvis_pos, b.prev_pelvis_vel],
+        )
+
+    def _compute_observations(self) -> None:
+        b, sim = self.buf, self.sim
+        wp.launch(
+            observations.compute_observations,
+            dim=self.num_envs,
+            inputs=[
+                self.obs_params,
+                self.cfg.seed,
+                b.step_counter,
+                self._measured_qpos,
+                self._measured_qvel,
+                sim.qpos,
+                sim.qvel,
+                sim.foot_pos,
+                sim.foot_force,
+                sim.foot_speed,
+                b.phase,
+                b.gamma,
+                b.swing_ratio,
+                b.heading,
+                b.turn_rate,
+                b.last_cmd,
+                b.foot_cmd,
+                b.target,
+            ],
+            outputs=[b.policy_obs, b.critic_obs],
+        )
+
+    def _step_body(self) -> None:
+        b, sim = self.buf, self.sim
+        wp.launch(
+            action_kernels.actions_to_targets,
+            dim=(self.num_envs, robot.NU),
+            inputs=[b.action, self._neutral, self.cfg.action_scale, self.cfg.action_clip],
+            outputs=[sim.pd_target],
+        )
+        sim.simulate()
+        wp.launch(
+            commands.clock_and_commands,
+            dim=self.num_envs,
+            inputs=[self.command_params, self.cfg.seed, b.step_counter, sim.foot_pos, b.constant_cmd, b.sequence_cmd, b.external_gamma],
+            outputs=[
+                b.phase,
+                b.gamma,
+                b.swing_ratio,
+                b.heading,
+                b.turn_rate,
+                b.pending_cmd,
+                b.foot_cmd,
+                b.last_cmd,
+                b.cmd_average,
+                b.target,
+                b.td_count,
+                b.touchdown,
+                b.step_error,
+                b.stats,
+                b.step_error_sum,
+            ],
+        )
+        wp.launch(
+            rewards.compute_rewards,
+            dim=self.num_envs,
+            inputs=[
+                self.reward_params,
+                sim.qpos,
+                sim.qvel,
+                sim.foot_force,
+                sim.foot_speed,
+                b.action,
+                sim.joint_torque,
+                b.phase,
+                b.swing_ratio,
+                b.heading,
+                b.foot_cmd,
+                b.target,
+                b.touchdown,
+                b.step_error,
+            ],
+            outputs=[
+                b.prev_action,
+                b.prev_torque,
+                b.prev_pelvis_pos,
+                b.prev_pelvis_vel,
+                b.episode_step,
+                b.episode_terms,
+                b.reward,
+                b.terms,
+                b.terminated,
+                b.time_out,
+                b.nonfinite,
+            ],
+        )
+        wp.launch(
+            events.select_resets,
+            dim=self.num_envs,
+            inputs=[b.terminated, b.time_out, b.nonfinite],
+            outputs=[sim.world_mask, b.stats],
+        )
+        self._reset_selected()
+        self._compute_observations()
+        wp.launch(action_kernels.increment_counter, dim=1, inputs=[], outputs=[b.step_counter])
+
+    # ------------------------------------------------------------------ VecEnv
+    def get_observations(self) -> TensorDict:
+        return TensorDict({"policy": self.obs_policy, "critic": self.obs_critic}, batch_size=[self.num_envs])
+
+    def reset(self) -> TensorDict:
+        """Reset every world."""
+        with wp.ScopedDevice(self.wp_device):
+            self.sim.world_mask.fill_(True)
+            self._reset_selected()
+            self._compute_observations()
+        return self.get_observations()
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        self.actions.copy_(actions)
+        with wp.ScopedDevice(self.wp_device):
+            if self.wp_device.is_cuda and self.cfg.sim.use_cuda_graph:
+                if self._graph is None:
+                    with wp.ScopedCapture() as capture:
+                        self._step_body()
+                    self._graph = capture.graph
+                wp.capture_launch(self._graph)
+            else:
+                self._step_body()
+        dones = torch.maximum(self.terminated, self.time_outs)
+        extras = {"time_outs": self.time_outs, "log": self._step_log(dones)}
+        return self.get_observations(), self.rewards, dones, extras
+
+    def _step_log(self, dones: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Device-side per-step metrics (no host sync): term means and running error/fall rates."""
+        td = self._touchdown.float()
+        falls = self.terminated * (1.0 - self.time_outs)
+        s = self._log_state
+        s.mul_(_LOG_DECAY)
+        s[0] += (self._step_error * td).sum()
+        s[1] += td.sum()
+        s[2] += falls.sum()
+        s[3] += dones.sum()
+        means = self._terms.mean(dim=0)
+        log = {f"Reward/{name}": means[k] for k, name in enumerate(REWARD_TERMS)}
+        log["Metrics/step_error_m"] = s[0] / s[1].clamp(min=1e-6)
+        log["Metrics/fall_rate"] = s[2] / s[3].clamp(min=1e-6)
+        return log
+
+    # ------------------------------------------------------------------ statistics
+    def read_stats(self, clear: bool = True) -> dict[str, float]:
+        """Episode counters since the last read (one host sync; call once per iteration, not per step)."""
+        stats = self.buf.stats.numpy().copy()
+        err = float(self.buf.step_error_sum.numpy()[0])
+        if clear:
+            self.buf.stats.zero_()
+            self.buf.step_error_sum.zero_()
+        episodes, touchdowns = int(stats[STAT_EPISODES]), int(stats[STAT_TOUCHDOWNS])
+        return {
+            "episodes": episodes,
+            "falls": int(stats[STAT_FALLS]),
+            "nonfinite_resets": int(stats[STAT_NONFINITE]),
+            "touchdowns": touchdowns,
+            "fall_rate": stats[STAT_FALLS] / episodes if episodes else float("nan"),
+            "step_error_mean": err / touchdowns if touchdowns else float("nan"),
+        }
+
+    def set_constant_commands(self, commands: np.ndarray) -> None:
+        """Per-world (L, theta) of the constant mode (and the first command of every driven mode)."""
+        self.buf.constant_cmd.assign(np.asarray(commands, dtype=np.float32).reshape(self.num_envs, 2))
+
+    def set_sequence_commands(self, table: np.ndarray) -> None:
+        """(N, 2 feet, S, 2) per-foot command tables of the sequence mode; the last entry repeats."""
+        table = np.asarray(table, dtype=np.float32)
+        full = np.repeat(table[:, :, -1:, :], self.buf.sequence_cmd.shape[2], axis=2)
+        s = min(table.shape[2], full.shape[2])
+        full[:, :, :s] = table[:, :, :s]
+        self.buf.sequence_cmd.assign(full)
+
+    def set_external_gamma(self, gamma: np.ndarray, swing_ratio: np.ndarray | None = None) -> None:
+        self.buf.external_gamma.assign(np.asarray(gamma, dtype=np.float32).reshape(self.num_envs))
+        if swing_ratio is not None:
+            self.buf.external_ratio.assign(np.asarray(swing_ratio, dtype=np.float32).reshape(self.num_envs))

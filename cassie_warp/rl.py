@@ -1,0 +1,272 @@
+"""PPO set-up on rsl-rl: the training configuration, a runner with atomic checkpoints that refuses
+checkpoints of another interface, per-iteration progress, and policy export."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import os
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+from rsl_rl.runners import OnPolicyRunner
+from rsl_rl.utils.logger import Logger
+
+from cassie_warp.kernels.observations import NUM_CRITIC_OBS, NUM_POLICY_OBS
+
+
+@dataclass
+class PPOCfg:
+    """PPO hyper-parameters (the paper's lr, epochs and KL target; batch sizes for thousands of worlds)."""
+
+    num_steps_per_env: int = 32
+    """Policy steps per world per iteration (also the LSTM's truncated back-propagation window)."""
+    learning_rate: float = 5e-4
+    """Adam learning rate (the paper's), adapted to the KL target when ``schedule`` is adaptive."""
+    schedule: str = "adaptive"
+    """adaptive (lr follows the KL target) or fixed."""
+    desired_kl: float = 0.02
+    """KL divergence target between successive policies (the paper stops its epochs at 0.02)."""
+    num_learning_epochs: int = 5
+    """Passes over each iteration's samples."""
+    num_mini_batches: int = 4
+    """Mini-batches per epoch."""
+    clip_param: float = 0.2
+    gamma: float = 0.99
+    lam: float = 0.95
+    entropy_coef: float = 0.002
+    value_loss_coef: float = 1.0
+    max_grad_norm: float = 1.0
+    rnn_hidden_dim: int = 128
+    """LSTM units per layer (the paper: 128)."""
+    rnn_num_layers: int = 2
+    """LSTM layers (the paper: 2)."""
+    head_hidden_dims: tuple[int, ...] = (128,)
+    """MLP after the LSTM, before the output layer."""
+    init_noise_std: float = 0.5
+    """Initial standard deviation of the Gaussian policy (in action units)."""
+    save_interval: int = 50
+    """Write a checkpoint every this many iterations (and at the end)."""
+
+    def validate(self) -> None:
+        for name in ("num_steps_per_env", "num_learning_epochs", "num_mini_batches", "rnn_hidden_dim", "rnn_num_layers", "save_interval"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"ppo.{name} must be at least 1, got {getattr(self, name)}")
+        for name in ("learning_rate", "desired_kl", "clip_param", "init_noise_std", "max_grad_norm"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"ppo.{name} must be positive, got {getattr(self, name)}")
+        if self.schedule not in ("adaptive", "fixed"):
+            raise ValueError(f"ppo.schedule must be adaptive or fixed, got {self.schedule!r}")
+        if not (0 < self.gamma <= 1 and 0 < self.lam <= 1):
+            raise ValueError("ppo.gamma and ppo.lam must be in (0, 1]")
+
+
+def _model_cfg(cfg: PPOCfg, stochastic: bool) -> dict:
+    model = {
+        "class_name": "RNNModel",
+        "rnn_type": "lstm",
+        "rnn_hidden_dim": cfg.rnn_hidden_dim,
+        "rnn_num_layers": cfg.rnn_num_layers,
+        "hidden_dims": list(cfg.head_hidden_dims),
+        "activation": "elu",
+        "obs_normalization": True,
+    }
+    if stochastic:
+        model["distribution_cfg"] = {"class_name": "GaussianDistribution", "init_std": cfg.init_noise_std, "std_type": "log"}
+    return model
+
+
+def rsl_rl_cfg(cfg: PPOCfg) -> dict:
+    """The rsl-rl runner configuration: separate recurrent actor and critic."""
+    cfg.validate()
+    return {
+        "num_steps_per_env": cfg.num_steps_per_env,
+        "save_interval": cfg.save_interval,
+        "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
+        # The environment resets non-finite worlds itself; checking here would sync every step.
+        "check_for_nan": False,
+        "actor": _model_cfg(cfg, stochastic=True),
+        "critic": _model_cfg(cfg, stochastic=False),
+        "algorithm": {
+            "class_name": "PPO",
+            "learning_rate": cfg.learning_rate,
+            "schedule": cfg.schedule,
+            "desired_kl": cfg.desired_kl,
+            "num_learning_epochs": cfg.num_learning_epochs,
+            "num_mini_batches": cfg.num_mini_batches,
+            "clip_param": cfg.clip_param,
+            "gamma": cfg.gamma,
+            "lam": cfg.lam,
+            "entropy_coef": cfg.entropy_coef,
+            "value_loss_coef": cfg.value_loss_coef,
+            "max_grad_norm": cfg.max_grad_norm,
+        },
+    }
+
+
+def interface_signature(cfg: PPOCfg) -> dict:
+    """What a checkpoint must agree on with the environment and network to be loaded."""
+    return {
+        "num_policy_obs": int(NUM_POLICY_OBS),
+        "num_critic_obs": int(NUM_CRITIC_OBS),
+        "num_actions": 10,
+        "rnn_hidden_dim": cfg.rnn_hidden_dim,
+        "rnn_num_layers": cfg.rnn_num_layers,
+        "head_hidden_dims": list(cfg.head_hidden_dims),
+    }
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint that cannot be used: unreadable, or made for another interface."""
+
+
+def read_checkpoint(path: str | os.PathLike) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint not found: {path}")
+    try:
+        data = torch.load(path, weights_only=False, map_location="cpu")
+    except Exception as exc:  # torch raises several types for truncated or foreign files
+        raise CheckpointError(f"cannot read checkpoint {path}: {exc}") from exc
+    if not isinstance(data, dict) or "actor_state_dict" not in data:
+        raise CheckpointError(f"{path} is not a training checkpoint (no actor_state_dict)")
+    return data
+
+
+def check_compatible(data: dict, expected: dict, path: str | os.PathLike) -> None:
+    found = (data.get("infos") or {}).get("interface")
+    if found is None:
+        raise CheckpointError(f"{path} records no interface; it was not written by this project's trainer")
+    diffs = {k: (found.get(k), v) for k, v in expected.items() if found.get(k) != v}
+    if diffs:
+        detail = ", ".join(f"{k}: checkpoint {a} vs env/network {b}" for k, (a, b) in diffs.items())
+        raise CheckpointError(f"checkpoint {path} does not match this environment/network ({detail})")
+
+
+def atomic_write_bytes(path: str | os.PathLike, write) -> None:
+    """Write through a temporary file in the same folder, then rename: a crash leaves the old file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def atomic_write_json(path: str | os.PathLike, obj) -> None:
+    atomic_write_bytes(path, lambda tmp: Path(tmp).write_text(json.dumps(obj, indent=2, default=str)))
+
+
+class ProgressLogger(Logger):
+    """rsl-rl's logger (TensorBoard and all), printing one line per iteration and writing metrics.jsonl."""
+
+    def __init__(self, *args, env, verbose: bool = False, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.env = env
+        self.verbose = verbose
+        self.start_time = time.time()
+        self.history: list[dict] = []
+
+    def log(self, it, start_it, total_it, collect_time, learn_time, **kwargs):
+        buffer = io.StringIO()
+        with contextlib.redirect_stdout(buffer) if not self.verbose else contextlib.nullcontext():
+            super().log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time, learn_time=learn_time, **kwargs)
+        stats = self.env.read_stats()
+        rewards = list(self.rewbuffer)
+        lengths = list(self.lenbuffer)
+        done = it + 1 - start_it
+        samples = self.cfg["num_steps_per_env"] * self.num_envs * self.gpu_world_size
+        row = {
+            "iteration": it + 1,
+            "samples": (it + 1) * samples,
+            "wall_clock_s": time.time() - self.start_time,
+            "steps_per_s": samples / max(collect_time + learn_time, 1e-9),
+            "mean_reward": sum(rewards) / len(rewards) if rewards else math.nan,
+            "mean_episode_length": sum(lengths) / len(lengths) if lengths else math.nan,
+            "step_error_m": stats["step_error_mean"],
+            "fall_rate": stats["fall_rate"],
+            "nonfinite_resets": stats["nonfinite_resets"],
+            "action_std": float(kwargs["action_std"].detach().mean()),
+        }
+        self.history.append(row)
+        eta = self.tot_time / done * (total_it - start_it - done)
+        if not self.disable_logs:
+            print(
+                f"it {it + 1:5d}/{total_it}  {row['steps_per_s']:9.0f} steps/s  ETA {eta / 60:5.1f} min  "
+                f"reward {row['mean_reward']:7.2f}  ep.len {row['mean_episode_length']:6.1f}  "
+                f"step err {row['step_error_m']:.3f} m  falls {row['fall_rate']:.3f}  std {row['action_std']:.2f}",
+                flush=True,
+            )
+            if self.writer is not None:
+                self.writer.add_scalar("Metrics/step_error_exact_m", row["step_error_m"], it)
+                self.writer.add_scalar("Metrics/fall_rate_exact", row["fall_rate"], it)
+            if self.log_dir is not None:
+                with open(os.path.join(self.log_dir, "metrics.jsonl"), "a") as f:
+                    f.write(json.dumps(row) + "\n")
+
+
+class CassieRunner(OnPolicyRunner):
+    """OnPolicyRunner with atomic checkpoints that record the interface and resume exactly."""
+
+    def __init__(self, env, ppo_cfg: PPOCfg, log_dir: str | None, device: str, verbose: bool = False):
+        self.ppo_cfg = ppo_cfg
+        train_cfg = rsl_rl_cfg(ppo_cfg)
+        super().__init__(env, train_cfg, log_dir=log_dir, device=device)
+        old = self.logger
+        self.logger = ProgressLogger(
+            log_dir=log_dir,
+            cfg=self.cfg,
+            env_cfg=asdict(env.cfg),
+            num_envs=env.num_envs,
+            is_distributed=self.is_distributed,
+            gpu_world_size=self.gpu_world_size,
+            gpu_global_rank=self.gpu_global_rank,
+            device=self.device,
+            env=env,
+            verbose=verbose,
+        )
+        self.logger.git_status_repos = old.git_status_repos
+
+    def save(self, path: str, infos: dict | None = None) -> None:
+        saved = self.alg.save()
+        # The number of completed iterations, so that a resumed run continues with the next one.
+        saved["iter"] = self.current_learning_iteration + 1
+        saved["infos"] = {
+            **(infos or {}),
+            "interface": interface_signature(self.ppo_cfg),
+            "env_step_counter": int(self.env.buf.step_counter.numpy()[0]),
+            "ppo_cfg": asdict(self.ppo_cfg),
+        }
+        atomic_write_bytes(path, lambda tmp: torch.save(saved, tmp))
+        self.logger.save_model(path, self.current_learning_iteration)
+
+    def load_checkpoint(self, path: str) -> dict:
+        data = read_checkpoint(path)
+        check_compatible(data, interface_signature(self.ppo_cfg), path)
+        self.alg.load(data, None, True)
+        self.current_learning_iteration = int(data["iter"])
+        counter = data["infos"].get("env_step_counter")
+        if counter is not None:
+            self.env.buf.step_counter.assign([counter])
+        return data["infos"]
+
+    def export(self, out_dir: str | os.PathLike, stem: str = "policy") -> dict[str, Path]:
+        """TorchScript and ONNX of the deterministic actor, its LSTM state carried inside/outside."""
+        out_dir = Path(out_dir)
+        jit_path, onnx_path = out_dir / f"{stem}.pt", out_dir / f"{stem}.onnx"
+        with tempfile.TemporaryDirectory(dir=out_dir if out_dir.exists() else None) as tmp:
+            self.export_policy_to_jit(tmp, "policy.pt")
+            self.export_policy_to_onnx(tmp, "policy.onnx")
+            out_dir.mkdir(parents=True, exist_ok=True)
+            os.replace(os.path.join(tmp, "policy.pt"), jit_path)
+            os.replace(os.path.join(tmp, "policy.onnx"), onnx_path)
+        return {"torchscript": jit_path, "onnx": onnx_path}

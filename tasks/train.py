@@ -1,0 +1,149 @@
+"""Train the footstep-constrained walking policy with rsl-rl's recurrent PPO.
+
+    python tasks/train.py                          # GPU: 4096 worlds; CPU: a small smoke-sized run
+    python tasks/train.py --max-minutes 9          # stop cleanly (checkpoint + export) before 9 minutes
+    python tasks/train.py --resume runs/x/model_100.pt --run-dir runs/x
+    python tasks/train.py --env.rewards.step 3.0 --ppo.learning-rate 3e-4   # any config field
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import tyro
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from cassie_warp.config import EnvCfg, footstep_env_cfg  # noqa: E402
+from cassie_warp.rl import CheckpointError, PPOCfg, atomic_write_json  # noqa: E402
+
+
+@dataclass
+class TrainArgs:
+    num_envs: int | None = None
+    """Parallel worlds (default: 4096 on CUDA, 8 on CPU)."""
+    device: str | None = None
+    """cuda:0 or cpu (default: cuda:0 when a GPU is present)."""
+    max_iterations: int | None = None
+    """Iterations to run in this invocation (default: 1500 on CUDA, 3 on CPU)."""
+    max_minutes: float | None = None
+    """Stop after the first checkpoint past this wall-clock budget (for runs cut into pieces)."""
+    seed: int = 0
+    """Seed of the environment and of torch."""
+    resume: Path | None = None
+    """Checkpoint to continue from (optimizer, iteration counter and normaliser included)."""
+    run_dir: Path | None = None
+    """Where checkpoints, TensorBoard logs, metrics.jsonl and config.json go (default: runs/<time>)."""
+    verbose: bool = False
+    """Print rsl-rl's full per-iteration report as well as the one-line summary."""
+    env: EnvCfg = field(default_factory=footstep_env_cfg)
+    """Environment configuration (any field can be overridden, e.g. --env.rewards.step 3)."""
+    ppo: PPOCfg = field(default_factory=PPOCfg)
+    """PPO and network configuration."""
+
+
+def _git_commit() -> str:
+    try:
+        return subprocess.check_output(["git", "rev-parse", "HEAD"], cwd=REPO, text=True).strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def resolve_defaults(args: TrainArgs) -> TrainArgs:
+    import torch
+
+    if args.device is None:
+        args.device = "cuda:0" if torch.cuda.is_available() else "cpu"
+    cuda = args.device.startswith("cuda")
+    if cuda and not torch.cuda.is_available():
+        raise SystemExit(f"--device {args.device} asked for, but no CUDA device is available")
+    if args.num_envs is None:
+        args.num_envs = 4096 if cuda else 8
+    if args.max_iterations is None:
+        args.max_iterations = 1500 if cuda else 3
+    if args.max_iterations < 1:
+        raise SystemExit("--max-iterations must be at least 1")
+    args.env.num_envs = args.num_envs
+    args.env.seed = args.seed
+    if args.run_dir is None:
+        args.run_dir = REPO / "runs" / time.strftime("%Y%m%d-%H%M%S")
+    return args
+
+
+def main(args: TrainArgs) -> Path:
+    args = resolve_defaults(args)
+    # Bad values fail here, before any simulator or GPU memory exists.
+    args.env.validate()
+    args.ppo.validate()
+    if args.resume is not None and not Path(args.resume).is_file():
+        raise SystemExit(f"--resume: checkpoint not found: {args.resume}")
+
+    import torch
+    import warp as wp
+
+    from cassie_warp.env import CassieFootstepEnv
+    from cassie_warp.rl import CassieRunner
+
+    wp.config.quiet = True
+    torch.manual_seed(args.seed)
+    run_dir = Path(args.run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    env = CassieFootstepEnv(args.env, device=args.device)
+    runner = CassieRunner(env, args.ppo, log_dir=str(run_dir), device=args.device, verbose=args.verbose)
+    runner.add_git_repo_to_log(str(REPO))
+    start_iteration = 0
+    if args.resume is not None:
+        try:
+            runner.load_checkpoint(str(args.resume))
+        except CheckpointError as exc:
+            raise SystemExit(str(exc)) from None
+        start_iteration = runner.current_learning_iteration
+        print(f"resumed from {args.resume} at iteration {start_iteration}")
+
+    config = {
+        "git_commit": _git_commit(),
+        "device": args.device,
+        "gpu": torch.cuda.get_device_name(args.device) if args.device.startswith("cuda") else None,
+        "args": {k: str(v) for k, v in asdict(args).items() if k not in ("env", "ppo")},
+        "env": asdict(args.env),
+        "ppo": asdict(args.ppo),
+    }
+    atomic_write_json(run_dir / "config.json", config)
+
+    t0 = time.time()
+    target = start_iteration + args.max_iterations
+    chunk = args.ppo.save_interval
+    first = True
+    while runner.current_learning_iteration < target:
+        n = min(chunk, target - runner.current_learning_iteration)
+        runner.learn(n, init_at_random_ep_len=first and args.resume is None)
+        # learn() leaves the counter at the last iteration run; the checkpoint it wrote counts it.
+        runner.current_learning_iteration += 1
+        first = False
+        if args.max_minutes is not None and (time.time() - t0) / 60.0 > args.max_minutes:
+            print(f"stopping after {(time.time() - t0) / 60:.1f} min (budget {args.max_minutes} min)")
+            break
+    # rsl-rl names a checkpoint after the index of its last iteration.
+    checkpoint = run_dir / f"model_{runner.current_learning_iteration - 1}.pt"
+    paths = runner.export(run_dir / "exported")
+    summary = {
+        "iterations": runner.current_learning_iteration,
+        "samples": runner.current_learning_iteration * args.ppo.num_steps_per_env * args.num_envs,
+        "wall_clock_s_this_invocation": time.time() - t0,
+        "checkpoint": str(checkpoint),
+        "exported": {k: str(v) for k, v in paths.items()},
+    }
+    atomic_write_json(run_dir / "summary.json", summary)
+    print(json.dumps(summary, indent=2))
+    return checkpoint
+
+
+if __name__ == "__main__":
+    main(tyro.cli(TrainArgs))
