@@ -181,7 +181,8 @@ def clock_and_commands(
         elif p.gamma_mode == GAMMA_LINEAR:
             gamma[w] = gamma_linear(command[0], p.length_hi, p.gamma_lo, p.gamma_hi)
         elif p.gamma_mode == GAMMA_HEURISTIC:
-            gamma[w] = gamma_heuristic(cmd_average[w], command)
+            # The policy only knows the gamma range it was trained on.
+            gamma[w] = wp.clamp(gamma_heuristic(cmd_average[w], command), p.gamma_lo, p.gamma_hi)
             cmd_average[w] = (1.0 - p.avg_weight) * cmd_average[w] + p.avg_weight * command
         elif p.gamma_mode == GAMMA_EXTERNAL:
             gamma[w] = external_gamma_in[w]

@@ -178,6 +178,18 @@ def gather_rows(
 
 
 @wp.kernel
+def clear_masked_rows(
+    # In:
+    mask_in: wp.array[wp.bool],
+    # Out:
+    rows_out: wp.array2d[float],
+):
+    world, i = wp.tid()
+    if mask_in[world]:
+        rows_out[world, i] = 0.0
+
+
+@wp.kernel
 def clear_masked_delay_line(
     # In:
     mask_in: wp.array[wp.bool],

@@ -249,6 +249,9 @@ class CassieSim:
             inputs=[self.world_mask],
             outputs=[self.delay_line],
         )
+        # The last policy step's sensor sums of a diverged world may hold non-finite values.
+        for rows in (self.foot_force, self.foot_speed, self.joint_torque):
+            wp.launch(kernels.clear_masked_rows, dim=rows.shape, inputs=[self.world_mask], outputs=[rows])
         self._foot_kinematics()
 
     def set_state(self, qpos: np.ndarray, qvel: np.ndarray | None = None, worlds=None) -> None:

@@ -1,0 +1,119 @@
+"""The clock-and-command stage kernel on many worlds, without physics."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from cassie_warp.config import EnvCfg
+from cassie_warp.env import _COMMAND_MODES, _GAMMA_MODES
+from cassie_warp.kernels import commands
+from cassie_warp.state import EnvBuffers
+
+
+def make_params(cfg: EnvCfg) -> commands.CommandParams:
+    c = cfg.commands
+    p = commands.CommandParams()
+    p.mode, p.gamma_mode = _COMMAND_MODES[c.mode], _GAMMA_MODES[c.gamma_mode]
+    p.resample_prob = c.resample_prob
+    p.length_lo, p.length_hi = c.step_length
+    p.angle_lo, p.angle_hi = c.step_angle
+    p.ratio_lo, p.ratio_hi = c.swing_ratio
+    p.gamma_lo, p.gamma_hi = c.gamma
+    p.turn_lo, p.turn_hi = c.turn_rate
+    p.fixed_gamma, p.fixed_ratio = c.fixed_gamma, c.fixed_swing_ratio
+    p.increment_length, p.increment_angle = c.increment_length, c.increment_angle
+    p.min_increment, p.avg_weight = c.min_increment, c.heuristic_avg_weight
+    p.cycle_steps, p.policy_dt = cfg.clock.cycle_steps, cfg.sim.policy_dt
+    return p
+
+
+def run_stage(p, b: EnvBuffers, foot_pos: wp.array, step: int):
+    b.step_counter.assign([step])
+    wp.launch(
+        commands.clock_and_commands,
+        dim=b.phase.shape[0],
+        inputs=[p, 7, b.step_counter, foot_pos, b.constant_cmd, b.sequence_cmd, b.external_gamma],
+        outputs=[
+            b.phase, b.gamma, b.swing_ratio, b.heading, b.turn_rate, b.pending_cmd, b.foot_cmd, b.last_cmd,
+            b.cmd_average, b.target, b.td_count, b.touchdown, b.step_error, b.stats, b.step_error_sum,
+        ],
+    )  # fmt: skip
+
+
+def test_resampling_rate_and_only_at_touchdown():
+    n, steps = 4000, 50
+    cfg = EnvCfg()
+    p = make_params(cfg)
+    b = EnvBuffers.allocate(n, 10)
+    b.gamma.fill_(0.0)  # frozen clock: no touchdown can happen
+    b.phase.fill_(0.3)
+    foot_pos = wp.zeros((n, 2), dtype=wp.vec3)
+    changes = 0
+    prev = b.pending_cmd.numpy().copy()
+    foot_cmd0, target0 = b.foot_cmd.numpy().copy(), b.target.numpy().copy()
+    for step in range(steps):
+        # A resampled gamma would unfreeze the clock; keep it frozen to isolate resampling.
+        run_stage(p, b, foot_pos, step)
+        b.gamma.fill_(0.0)
+        now = b.pending_cmd.numpy().copy()
+        changes += int(np.any(now != prev, axis=1).sum())
+        prev = now
+    rate = changes / (n * steps)
+    sigma = np.sqrt((1 / 50) * (1 - 1 / 50) / (n * steps))
+    assert abs(rate - 1 / 50) < 4 * sigma
+    # Resampled commands wait for a touchdown: nothing a foot is walking to has changed.
+    assert np.array_equal(b.foot_cmd.numpy(), foot_cmd0)
+    assert np.array_equal(b.target.numpy(), target0)
+    assert b.touchdown.numpy().sum() == 0
+
+
+def test_touchdown_sets_target_from_stance_foot_plus_command():
+    n = 64
+    cfg = EnvCfg()
+    p = make_params(cfg)
+    p.resample_prob = 0.0
+    b = EnvBuffers.allocate(n, 10)
+    rng = np.random.default_rng(0)
+    pending = np.stack([rng.uniform(0, 0.8, n), rng.uniform(-np.pi, np.pi, n)], axis=1).astype(np.float32)
+    heading = rng.uniform(-np.pi, np.pi, n).astype(np.float32)
+    b.pending_cmd.assign(pending)
+    b.heading.assign(heading)
+    b.gamma.fill_(1.0)
+    b.phase.fill_(0.999)  # the left foot lands on the next step
+    old_target = rng.normal(size=(n, 2, 2)).astype(np.float32)
+    b.target.assign(old_target)
+    feet = rng.normal(size=(n, 2, 3)).astype(np.float32)
+    foot_pos = wp.array(feet, dtype=wp.vec3)
+    run_stage(p, b, foot_pos, 0)
+    td = b.touchdown.numpy()
+    assert td[:, 0].all() and not td[:, 1].any()
+    expected = feet[:, 0, :2] + pending[:, :1] * np.stack(
+        [np.cos(heading + pending[:, 1]), np.sin(heading + pending[:, 1])], axis=1
+    )
+    assert np.allclose(b.target.numpy()[:, 0], expected, atol=1e-5)
+    assert np.allclose(b.target.numpy()[:, 1], old_target[:, 1])  # the other foot keeps its target
+    err = np.linalg.norm(feet[:, 0, :2] - old_target[:, 0], axis=1)
+    assert np.allclose(b.step_error.numpy()[:, 0], err, atol=1e-5)
+    assert np.allclose(b.last_cmd.numpy(), pending)
+    assert b.stats.numpy()[3] == n
+
+
+@pytest.mark.parametrize("gamma_mode", ["fixed", "linear", "heuristic"])
+def test_gamma_modes_at_touchdown(gamma_mode):
+    n = 8
+    cfg = EnvCfg()
+    cfg.commands.mode, cfg.commands.gamma_mode = "constant", gamma_mode
+    p = make_params(cfg)
+    b = EnvBuffers.allocate(n, 10)
+    cmd = np.tile([0.6, 0.0], (n, 1)).astype(np.float32)
+    b.constant_cmd.assign(cmd)
+    b.cmd_average.assign(np.tile([0.1, 0.0], (n, 1)).astype(np.float32))
+    b.gamma.fill_(1.0)
+    b.phase.fill_(0.999)
+    run_stage(p, b, wp.zeros((n, 2), dtype=wp.vec3), 0)
+    expected = {
+        "fixed": 1.0,
+        "linear": (1 - 0.6 / 0.8) * 0.4 + 0.9,
+        "heuristic": float(np.clip(1 / (0.8 + 0.5) ** 2, 0.9, 1.3)),
+    }[gamma_mode]
+    assert np.allclose(b.gamma.numpy(), expected, atol=1e-5)

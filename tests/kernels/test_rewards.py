@@ -1,0 +1,89 @@
+"""Every reward term's @wp.func against a NumPy reference, edge cases included."""
+
+import math
+
+import numpy as np
+import pytest
+import warp as wp
+
+from cassie_warp.config import REWARD_TERMS, RewardCfg
+from cassie_warp.kernels import rewards
+
+
+def test_reward_columns_match_config():
+    assert tuple(f for f in RewardCfg.__dataclass_fields__ if f in REWARD_TERMS) == REWARD_TERMS
+    assert len(REWARD_TERMS) == rewards.NUM_TERMS
+
+
+@pytest.mark.parametrize("force,e_swing", [(0.0, 1.0), (125.0, 0.5), (400.0, 1.0), (400.0, 0.0)])
+def test_foot_force(force, e_swing):
+    expected = 1.0 - e_swing * min(force / 250.0, 1.0)
+    assert rewards.foot_force_term(force, e_swing, 250.0) == pytest.approx(expected, abs=1e-6)
+
+
+@pytest.mark.parametrize("speed,e_stance", [(0.0, 1.0), (1.0, 0.3), (5.0, 1.0)])
+def test_foot_speed(speed, e_stance):
+    expected = 1.0 - e_stance * min(speed / 2.0, 1.0)
+    assert rewards.foot_speed_term(speed, e_stance, 2.0) == pytest.approx(expected, abs=1e-6)
+
+
+def quat_xyzw_from_yaw_pitch(yaw, pitch):
+    cy, sy, cp, sp = math.cos(yaw / 2), math.sin(yaw / 2), math.cos(pitch / 2), math.sin(pitch / 2)
+    # q = Rz(yaw) * Ry(pitch), as (x, y, z, w)
+    w = cy * cp
+    x = -sy * sp
+    y = cy * sp
+    z = sy * cp
+    return np.array([x, y, z, w])
+
+
+@pytest.mark.parametrize("yaw,pitch,heading", [(0.0, 0.0, 0.0), (0.3, 0.0, 0.3), (0.3, 0.0, 0.0), (1.0, 0.2, 0.5)])
+def test_orientation(yaw, pitch, heading):
+    q = quat_xyzw_from_yaw_pitch(yaw, pitch)
+    q_ref = np.array([0, 0, math.sin(heading / 2), math.cos(heading / 2)])
+    expected = math.exp(-30.0 * (1.0 - float(q @ q_ref) ** 2))
+    assert rewards.orientation_term(wp.quat(*q), heading) == pytest.approx(expected, abs=1e-5)
+    if yaw == heading and pitch == 0.0:
+        assert expected == pytest.approx(1.0)
+
+
+def test_pelvis_stability():
+    w, a = np.array([0.1, -0.2, 0.3]), np.array([1.0, -2.0, 0.5])
+    expected = math.exp(-(0.25 * np.abs(w).sum() + 0.05 * np.abs(a).sum()))
+    assert rewards.pelvis_stability_term(wp.vec3(*w), wp.vec3(*a)) == pytest.approx(expected, abs=1e-6)
+    assert rewards.pelvis_stability_term(wp.vec3(0.0, 0.0, 0.0), wp.vec3(0.0, 0.0, 0.0)) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("change,gain", [(0.0, 0.5), (0.4, 0.5), (80.0, 0.025)])
+def test_smoothness(change, gain):
+    assert rewards.smoothness_term(change, gain) == pytest.approx(math.exp(-gain * change), abs=1e-6)
+
+
+def progress_reference(prev, now, target, vel, small, gain=100.0):
+    if small:
+        return 0.5 * (math.exp(-3 * abs(vel[0])) + math.exp(-3 * abs(vel[1])))
+    gained = np.linalg.norm(np.subtract(prev, target)) - np.linalg.norm(np.subtract(now, target))
+    return float(np.clip(gain * gained, -2.0, 4.0))
+
+
+@pytest.mark.parametrize(
+    "prev,now,target,vel,small",
+    [
+        ((0.0, 0.0), (0.01, 0.0), (1.0, 0.0), (0.4, 0.0), False),  # moving toward the target
+        ((0.0, 0.0), (-0.01, 0.0), (1.0, 0.0), (-0.4, 0.0), False),  # moving away
+        ((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), False),  # zero step: at the target, still
+        ((0.0, 0.0), (0.1, 0.0), (1.0, 0.0), (4.0, 0.0), False),  # clipped
+        ((0.0, 0.0), (0.005, 0.0), (0.05, 0.0), (0.2, -0.1), True),  # step < 0.1 m: velocity form
+        ((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), True),  # in place and still: maximal
+    ],
+)
+def test_pelvis_progress(prev, now, target, vel, small):
+    got = rewards.pelvis_progress_term(wp.vec2(*prev), wp.vec2(*now), wp.vec2(*target), wp.vec2(*vel), small, 100.0)
+    assert got == pytest.approx(progress_reference(prev, now, target, vel, small), abs=1e-4)
+
+
+def test_step_reward_only_at_touchdown():
+    assert rewards.step_term(0, 0.0, 2.0) == 0.0
+    assert rewards.step_term(0, 0.3, 2.0) == 0.0
+    assert rewards.step_term(1, 0.0, 2.0) == pytest.approx(1.0)
+    assert rewards.step_term(1, 0.25, 2.0) == pytest.approx(math.exp(-0.5), abs=1e-6)
