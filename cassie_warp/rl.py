@@ -13,6 +13,7 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import onnx
 import torch
 from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils.logger import Logger
@@ -268,5 +269,7 @@ class CassieRunner(OnPolicyRunner):
             self.export_policy_to_onnx(tmp, "policy.onnx")
             out_dir.mkdir(parents=True, exist_ok=True)
             os.replace(os.path.join(tmp, "policy.pt"), jit_path)
-            os.replace(os.path.join(tmp, "policy.onnx"), onnx_path)
+            # The exporter may put the weights in a side file; keep one self-contained file.
+            model = onnx.load(os.path.join(tmp, "policy.onnx"))
+            atomic_write_bytes(onnx_path, lambda path: onnx.save_model(model, path, save_as_external_data=False))
         return {"torchscript": jit_path, "onnx": onnx_path}

@@ -1,0 +1,98 @@
+"""Training end to end on CPU: checkpoints, exact resume, export, and refusing bad checkpoints."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from cassie_warp.policy import load_policy
+from cassie_warp.rl import CheckpointError, PPOCfg, check_compatible, interface_signature, read_checkpoint
+
+REPO = Path(__file__).resolve().parents[1]
+spec = importlib.util.spec_from_file_location("train_task", REPO / "tasks" / "train.py")
+train = importlib.util.module_from_spec(spec)
+sys.modules["train_task"] = train
+spec.loader.exec_module(train)
+
+
+def tiny_args(run_dir: Path, **kw) -> "train.TrainArgs":
+    args = train.TrainArgs(device="cpu", num_envs=2, max_iterations=2, run_dir=run_dir, **kw)
+    args.env.sim.physics_dt = 0.0025
+    args.ppo.num_steps_per_env = 4
+    args.ppo.save_interval = 1
+    return args
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("run")
+    checkpoint = train.main(tiny_args(run_dir))
+    return run_dir, checkpoint
+
+
+def test_training_writes_checkpoint_config_metrics(trained):
+    run_dir, checkpoint = trained
+    assert checkpoint.is_file() and checkpoint.name == "model_1.pt"
+    data = read_checkpoint(checkpoint)
+    assert data["iter"] == 2
+    assert data["infos"]["interface"]["num_policy_obs"] == 42
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["env"]["num_envs"] == 2 and config["ppo"]["rnn_num_layers"] == 2
+    rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    assert [r["iteration"] for r in rows] == [1, 2]
+    assert all("step_error_m" in r and "fall_rate" in r for r in rows)
+    assert (run_dir / "exported" / "policy.pt").is_file() and (run_dir / "exported" / "policy.onnx").is_file()
+
+
+def test_resume_continues_the_iteration_count(trained, tmp_path):
+    run_dir, checkpoint = trained
+    before = read_checkpoint(checkpoint)
+    new = train.main(tiny_args(tmp_path, resume=checkpoint))
+    after = read_checkpoint(new)
+    assert new.name == "model_3.pt" and after["iter"] == 4
+    # The normaliser and optimizer state travelled with the checkpoint and kept evolving.
+    key = next(k for k in before["actor_state_dict"] if "obs_normalizer" in k and "count" in k)
+    assert after["actor_state_dict"][key] > before["actor_state_dict"][key]
+    assert after["optimizer_state_dict"]["state"]
+
+
+def test_exported_policies_match_the_checkpoint(trained):
+    run_dir, checkpoint = trained
+    obs = torch.randn(20, 2, 42) * 2.0
+    reference = None
+    for path in (checkpoint, run_dir / "exported" / "policy.pt", run_dir / "exported" / "policy.onnx"):
+        policy = load_policy(path)
+        policy.reset(2)
+        actions = torch.stack([policy.act(o) for o in obs])
+        if reference is None:
+            reference = actions
+        else:
+            assert torch.allclose(actions, reference, atol=1e-5), path
+    # The TorchScript module carries its own LSTM state for one robot.
+    module = torch.jit.load(str(run_dir / "exported" / "policy.pt"))
+    module.reset()
+    single = torch.stack([module(o[:1]) for o in obs])[:, 0]
+    assert torch.allclose(single, reference[:, 0], atol=1e-5)
+    # The hidden state matters: the same observation twice gives different actions.
+    assert not torch.allclose(reference[0], reference[1])
+
+
+def test_bad_checkpoints_are_refused(trained, tmp_path):
+    _, checkpoint = trained
+    corrupt = tmp_path / "corrupt.pt"
+    corrupt.write_bytes(checkpoint.read_bytes()[:1000])
+    with pytest.raises(CheckpointError, match="cannot read"):
+        read_checkpoint(corrupt)
+    data = read_checkpoint(checkpoint)
+    other = PPOCfg(rnn_hidden_dim=64)
+    with pytest.raises(CheckpointError, match="rnn_hidden_dim"):
+        check_compatible(data, interface_signature(other), checkpoint)
+    with pytest.raises(SystemExit, match="does not match"):
+        args = tiny_args(tmp_path, resume=checkpoint)
+        args.ppo.rnn_hidden_dim = 64
+        train.main(args)
+    with pytest.raises(CheckpointError):
+        load_policy(corrupt)

@@ -1,0 +1,268 @@
+"""Physics throughput of Cassie under joint PD: Newton (MuJoCo Warp) on the GPU against C MuJoCo on every CPU core.
+
+Newton: ``CassieSim.step()`` (one policy step = ``substeps`` physics steps, PD every physics step,
+captured in one CUDA graph) over N worlds. Throughput counts physics world-steps:
+worlds x substeps x policy steps per second of wall-clock time, after a warm-up (compilation,
+graph capture) and as the median of repeats; every repeat starts from the standing pose with a
+little seeded joint-velocity noise, so that the worlds do not move in lockstep.
+
+C MuJoCo: ``mujoco.rollout`` with one MjData per thread and ``nthread`` = all cores, from the
+same initial states with the same solver options. Rollout takes open-loop controls, so it replays
+the motor commands that the PD law produced in one closed-loop C MuJoCo run from the standing
+pose: the same motion and contacts, without the PD arithmetic (10 multiply-adds per physics
+step, against ~25 µs for one ``mj_step`` of this model, so leaving it out flatters C MuJoCo by
+well under 1%).
+
+    python tools/bench_sim.py --out bench.json                      # CUDA, 1024..16384 worlds
+    python tools/bench_sim.py --physics-dt 0.0025 --iterations 4 --ls-iterations 4
+    python tools/bench_sim.py --device cpu --worlds 2 --policy-steps 2 --repeats 1   # smoke run
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import json
+import os
+import platform
+import statistics
+import time
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+import warp as wp
+
+from cassie_warp import robot
+from cassie_warp.sim import CassieSim, SimCfg
+
+INTEGRATORS = {
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+}
+SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}
+CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+
+
+def initial_states(num_worlds: int, noise: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    qpos = np.tile(robot.STANDING_QPOS, (num_worlds, 1))
+    qvel = np.zeros((num_worlds, robot.NV))
+    qvel[:, 6:] = rng.normal(0.0, noise, (num_worlds, robot.NV - 6))
+    return qpos, qvel
+
+
+def bench_newton(cfg: SimCfg, num_worlds: int, device: str, args) -> dict:
+    qpos, qvel = initial_states(num_worlds, args.init_noise, args.seed)
+    t0 = time.perf_counter()
+    sim = CassieSim(cfg, num_worlds=num_worlds, device=device)
+    build_s = time.perf_counter() - t0
+    sim.set_state(qpos, qvel)
+    t0 = time.perf_counter()
+    for _ in range(args.warmup):
+        sim.step()
+    wp.synchronize_device(sim.device)
+    warmup_s = time.perf_counter() - t0
+    times = []
+    for _ in range(args.repeats):
+        sim.set_state(qpos, qvel)
+        wp.synchronize_device(sim.device)
+        t0 = time.perf_counter()
+        for _ in range(args.policy_steps):
+            sim.step()
+        wp.synchronize_device(sim.device)
+        times.append(time.perf_counter() - t0)
+    steps = num_worlds * sim.substeps * args.policy_steps
+    median = statistics.median(times)
+    return dict(
+        engine="newton",
+        device=str(sim.device),
+        worlds=num_worlds,
+        physics_steps=steps,
+        times_s=times,
+        median_s=median,
+        steps_per_s=steps / median,
+        build_s=build_s,
+        warmup_s=warmup_s,
+        cuda_graph=bool(sim.graph is not None),
+        finite=bool(np.isfinite(sim.qpos.numpy()).all()),
+    )
+
+
+def mujoco_model(cfg: SimCfg) -> mujoco.MjModel:
+    m = mujoco.MjModel.from_xml_path(str(cfg.model_xml))
+    m.opt.timestep = cfg.physics_dt
+    m.opt.integrator = INTEGRATORS[cfg.integrator]
+    m.opt.solver = SOLVERS[cfg.solver]
+    m.opt.cone = CONES[cfg.cone]
+    m.opt.iterations = cfg.iterations
+    m.opt.ls_iterations = cfg.ls_iterations
+    m.opt.tolerance = cfg.tolerance
+    m.opt.ls_tolerance = cfg.ls_tolerance
+    m.opt.impratio = cfg.impratio
+    return m
+
+
+def closed_loop_controls(m: mujoco.MjModel, nstep: int) -> np.ndarray:
+    """The motor commands of the neutral-setpoint PD law along one run from the standing pose."""
+    d = mujoco.MjData(m)
+    d.qpos[:] = robot.STANDING_QPOS
+    ctrl = np.zeros((nstep, m.nu))
+    for k in range(nstep):
+        tau = robot.PD_KP * (robot.NEUTRAL_MOTOR_POS - d.qpos[robot.MOTOR_QPOS]) - robot.PD_KD * d.qvel[robot.MOTOR_QVEL]
+        ctrl[k] = np.clip(tau / robot.GEAR, -robot.MOTOR_TORQUE_LIMIT, robot.MOTOR_TORQUE_LIMIT)
+        d.ctrl[:] = ctrl[k]
+        mujoco.mj_step(m, d)
+    return ctrl
+
+
+def bench_mujoco(cfg: SimCfg, args) -> dict:
+    m = mujoco_model(cfg)
+    nthread = args.mujoco_threads or os.cpu_count() or 1
+    nbatch = args.mujoco_worlds or max(32, 16 * nthread)
+    nstep = cfg.substeps * args.policy_steps
+    ctrl = closed_loop_controls(m, nstep)[None]
+    qpos, qvel = initial_states(nbatch, args.init_noise, args.seed)
+    d = mujoco.MjData(m)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty((nbatch, mujoco.mj_stateSize(m, spec)))
+    for i in range(nbatch):
+        d.qpos[:], d.qvel[:] = qpos[i], qvel[i]
+        mujoco.mj_getState(m, d, state0[i], spec)
+    datas = [mujoco.MjData(m) for _ in range(nthread)]
+    # Preallocated outputs keep allocation out of the timing.
+    state = np.empty((nbatch, nstep, state0.shape[1]))
+    sensordata = np.empty((nbatch, nstep, m.nsensordata))
+    times = []
+    with mujoco.rollout.Rollout(nthread=nthread) as pool:
+        pool.rollout(m, datas, state0, ctrl, state=state, sensordata=sensordata)  # warm-up
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            pool.rollout(m, datas, state0, ctrl, state=state, sensordata=sensordata)
+            times.append(time.perf_counter() - t0)
+    steps = nbatch * nstep
+    median = statistics.median(times)
+    return dict(
+        engine="mujoco",
+        device=f"cpu x{nthread} threads",
+        worlds=nbatch,
+        threads=nthread,
+        physics_steps=steps,
+        times_s=times,
+        median_s=median,
+        steps_per_s=steps / median,
+        control="open loop: the closed-loop neutral-setpoint PD commands of one run, replayed in every world",
+        finite=bool(np.isfinite(state[:, -1]).all()),
+    )
+
+
+def _version(package: str) -> str | None:
+    try:
+        return importlib.metadata.version(package)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def environment(device: str) -> dict:
+    cpu_model = platform.processor() or None
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu_model = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu_model)
+    except OSError:
+        pass
+    dev = wp.get_device(device)
+    return dict(
+        gpu=dev.name if dev.is_cuda else None,
+        gpu_memory_gib=round(dev.total_memory / 2**30, 1) if dev.is_cuda else None,
+        cpu=cpu_model,
+        cpu_count=os.cpu_count(),
+        python=platform.python_version(),
+        platform=platform.platform(),
+        versions={p: _version(p) for p in ("warp-lang", "newton", "mujoco", "mujoco-warp", "numpy")},
+    )
+
+
+def table(results: list[dict]) -> str:
+    mujoco_rate = next((r["steps_per_s"] for r in results if r["engine"] == "mujoco"), None)
+    lines = [
+        "| engine | device | worlds | physics steps/s | µs per world-step | vs C MuJoCo |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        ratio = f"{r['steps_per_s'] / mujoco_rate:.1f}x" if mujoco_rate else "-"
+        lines.append(
+            f"| {r['engine']} | {r['device']} | {r['worlds']} | {r['steps_per_s']:,.0f} "
+            f"| {1e6 / r['steps_per_s']:.3g} | {ratio} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--device", default="cuda:0", help="Warp device for Newton (cuda:0 or cpu)")
+    parser.add_argument("--worlds", type=int, nargs="+", help="Newton world counts (default 1024 4096 8192 16384; cpu: 4)")
+    parser.add_argument("--policy-steps", type=int, default=20, help="timed policy steps per repeat (0.5 s at 40 Hz)")
+    parser.add_argument("--warmup", type=int, default=2, help="untimed policy steps (compilation, graph capture)")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--physics-dt", type=float, default=SimCfg.physics_dt)
+    parser.add_argument("--integrator", default=SimCfg.integrator, choices=list(INTEGRATORS))
+    parser.add_argument("--iterations", type=int, default=SimCfg.iterations)
+    parser.add_argument("--ls-iterations", type=int, default=SimCfg.ls_iterations)
+    parser.add_argument("--init-noise", type=float, default=0.05, help="std of the initial joint velocities [rad/s]")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--mujoco-worlds", type=int, help="C MuJoCo batch (default 16 per thread, at least 32)")
+    parser.add_argument("--mujoco-threads", type=int, help="C MuJoCo threads (default: every core)")
+    parser.add_argument("--no-mujoco", action="store_true")
+    parser.add_argument("--no-newton", action="store_true")
+    parser.add_argument("--out", help="write the results as JSON here")
+    args = parser.parse_args(argv)
+
+    cfg = SimCfg(
+        physics_dt=args.physics_dt, integrator=args.integrator, iterations=args.iterations, ls_iterations=args.ls_iterations
+    )
+    cfg.validate()
+    device = str(wp.get_device(args.device))
+    worlds = args.worlds or ([1024, 4096, 8192, 16384] if wp.get_device(device).is_cuda else [4])
+    settings = dict(
+        physics_dt=cfg.physics_dt,
+        policy_dt=cfg.policy_dt,
+        substeps=cfg.substeps,
+        integrator=cfg.integrator,
+        solver=cfg.solver,
+        cone=cfg.cone,
+        iterations=cfg.iterations,
+        ls_iterations=cfg.ls_iterations,
+        tolerance=cfg.tolerance,
+        njmax=cfg.njmax,
+        nconmax=cfg.nconmax,
+        policy_steps=args.policy_steps,
+        warmup_policy_steps=args.warmup,
+        repeats=args.repeats,
+        init_noise=args.init_noise,
+        seed=args.seed,
+    )
+    env = environment(device)
+    print(f"settings: {settings}\nenvironment: {env}", flush=True)
+    results = []
+    if not args.no_newton:
+        for n in worlds:
+            r = bench_newton(cfg, n, device, args)
+            print(f"  newton {r['device']} {n} worlds: {r['steps_per_s']:,.0f} steps/s", flush=True)
+            results.append(r)
+    if not args.no_mujoco:
+        r = bench_mujoco(cfg, args)
+        print(f"  mujoco {r['device']} {r['worlds']} worlds: {r['steps_per_s']:,.0f} steps/s ({r['control']})", flush=True)
+        results.append(r)
+    print("\n" + table(results))
+    out = dict(settings=settings, environment=env, results=results)
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(out, f, indent=1)
+        print(f"\nwrote {args.out}")
+    return out
+
+
+if __name__ == "__main__":
+    main()
