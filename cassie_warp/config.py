@@ -178,8 +178,9 @@ class RandomizationCfg:
     """Factor on the feet's and floor's friction."""
     pelvis_com_offset: tuple[float, float] = (-0.02, 0.02)
     """Offset [m] added to each coordinate of the pelvis's centre of mass."""
-    torque_delay: tuple[int, int] = (4, 8)
-    """Range of the torque delay [physics steps] (the real robot's controller: 6)."""
+    torque_delay: tuple[float, float] = (0.002, 0.004)
+    """Range of the torque delay [s] (the real robot: 6 steps of its 2 kHz controller, 3 ms);
+    rounded to whole physics steps. Without randomization the delay is the range's middle."""
     init_joint_noise: float = 0.05
     """Half-width of the noise on the initial motor positions [rad]."""
     init_pelvis_vel: float = 0.1
@@ -190,7 +191,7 @@ class RandomizationCfg:
         _check_range("randomization.damping_scale", self.damping_scale, lower=0.0)
         _check_range("randomization.friction_scale", self.friction_scale, lower=0.05)
         _check_range("randomization.pelvis_com_offset", self.pelvis_com_offset)
-        _check_range("randomization.torque_delay", self.torque_delay, lower=0)
+        _check_range("randomization.torque_delay", self.torque_delay, lower=0.0)
         if self.init_joint_noise < 0 or self.init_pelvis_vel < 0:
             raise ValueError("randomization noise half-widths must be non-negative")
 
@@ -237,16 +238,27 @@ class EnvCfg:
         self.sim.validate()
         for part in (self.clock, self.commands, self.rewards, self.observations, self.randomization, self.termination):
             part.validate()
-        if self.randomization.enabled and self.randomization.torque_delay[1] > self.sim.torque_delay_max:
+        longest = round(self.randomization.torque_delay[1] / self.sim.physics_dt)
+        if longest > self.sim.torque_delay_max:
             raise ValueError(
-                f"randomization.torque_delay {self.randomization.torque_delay} exceeds "
-                f"sim.torque_delay_max {self.sim.torque_delay_max}"
+                f"randomization.torque_delay {self.randomization.torque_delay} s is {longest} physics steps, "
+                f"more than sim.torque_delay_max {self.sim.torque_delay_max}"
             )
 
 
-def footstep_env_cfg(play: bool = False, num_envs: int = 4096) -> EnvCfg:
-    """The paper's training task; ``play`` turns off observation noise and dynamics randomization."""
+TRAINING_PHYSICS = {"physics_dt": 0.0025, "iterations": 10, "ls_iterations": 10}
+"""Physics settings for training: Euler at 400 Hz with 10 solver iterations stays within a few
+millimetres of the 2 kHz reference (docs/RESULTS.md, timestep study); sim-to-sim validation runs
+at 2 kHz."""
+
+
+def footstep_env_cfg(play: bool = False, num_envs: int = 4096, fast_physics: bool = True) -> EnvCfg:
+    """The paper's training task; ``play`` turns off observation noise and dynamics randomization,
+    ``fast_physics`` selects the training physics settings instead of the 2 kHz reference."""
     cfg = EnvCfg(num_envs=num_envs)
+    if fast_physics:
+        for name, value in TRAINING_PHYSICS.items():
+            setattr(cfg.sim, name, value)
     if play:
         cfg.observations.noise = False
         cfg.randomization.enabled = False

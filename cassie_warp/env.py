@@ -102,8 +102,9 @@ class CassieFootstepEnv(VecEnv):
         ep.damping_lo, ep.damping_hi = d.damping_scale
         ep.friction_lo, ep.friction_hi = d.friction_scale
         ep.com_lo, ep.com_hi = d.pelvis_com_offset
-        ep.delay_lo, ep.delay_hi = d.torque_delay
-        ep.nominal_delay = int(round(0.5 * (d.torque_delay[0] + d.torque_delay[1])))
+        dt = self.cfg.sim.physics_dt
+        ep.delay_lo, ep.delay_hi = (int(round(t / dt)) for t in d.torque_delay)
+        ep.nominal_delay = int(round(0.5 * (d.torque_delay[0] + d.torque_delay[1]) / dt))
         ep.joint_noise, ep.pelvis_vel_noise = d.init_joint_noise, d.init_pelvis_vel
         ep.pelvis_body = self._mj_body_id(robot.PELVIS_BODY)
         self.reset_params = ep

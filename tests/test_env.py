@@ -13,8 +13,6 @@ from cassie_warp.kernels.observations import CRITIC_EXTRA_LAYOUT, NUM_CRITIC_OBS
 
 def small_env(n=3, **overrides) -> CassieFootstepEnv:
     cfg = footstep_env_cfg(play=True, num_envs=n)
-    # Few substeps keep CPU tests short; the physics itself is tested in tests/sim.
-    cfg.sim.physics_dt = 0.0025
     for key, value in overrides.items():
         obj = cfg
         *path, last = key.split(".")

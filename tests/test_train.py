@@ -20,7 +20,6 @@ spec.loader.exec_module(train)
 
 def tiny_args(run_dir: Path, **kw) -> "train.TrainArgs":
     args = train.TrainArgs(device="cpu", num_envs=2, max_iterations=2, run_dir=run_dir, **kw)
-    args.env.sim.physics_dt = 0.0025
     args.ppo.num_steps_per_env = 4
     args.ppo.save_interval = 1
     return args

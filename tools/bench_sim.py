@@ -121,7 +121,7 @@ def closed_loop_controls(m: mujoco.MjModel, nstep: int) -> np.ndarray:
 def bench_mujoco(cfg: SimCfg, args) -> dict:
     m = mujoco_model(cfg)
     nthread = args.mujoco_threads or os.cpu_count() or 1
-    nbatch = args.mujoco_worlds or max(32, 16 * nthread)
+    nbatch = args.mujoco_worlds or max(32, 8 * nthread)
     nstep = cfg.substeps * args.policy_steps
     ctrl = closed_loop_controls(m, nstep)[None]
     qpos, qvel = initial_states(nbatch, args.init_noise, args.seed)
@@ -191,7 +191,7 @@ def table(results: list[dict]) -> str:
         "|---|---|---|---|---|---|",
     ]
     for r in results:
-        ratio = f"{r['steps_per_s'] / mujoco_rate:.1f}x" if mujoco_rate else "-"
+        ratio = f"{r['steps_per_s'] / mujoco_rate:.3g}x" if mujoco_rate else "-"
         lines.append(
             f"| {r['engine']} | {r['device']} | {r['worlds']} | {r['steps_per_s']:,.0f} "
             f"| {1e6 / r['steps_per_s']:.3g} | {ratio} |"
@@ -212,7 +212,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--ls-iterations", type=int, default=SimCfg.ls_iterations)
     parser.add_argument("--init-noise", type=float, default=0.05, help="std of the initial joint velocities [rad/s]")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--mujoco-worlds", type=int, help="C MuJoCo batch (default 16 per thread, at least 32)")
+    parser.add_argument("--mujoco-worlds", type=int, help="C MuJoCo batch (default 8 per thread, at least 32)")
     parser.add_argument("--mujoco-threads", type=int, help="C MuJoCo threads (default: every core)")
     parser.add_argument("--no-mujoco", action="store_true")
     parser.add_argument("--no-newton", action="store_true")

@@ -202,27 +202,34 @@ def pick_candidates(rows: list[dict], n: int) -> list[Setting]:
     return sorted(ok, key=lambda s: (-s.dt, s.iterations))[:n]
 
 
-def run_newton(setting: Setting, duration: float, worlds: int) -> dict:
-    """The fall in Newton's SolverMuJoCo (MuJoCo Warp) on the CPU."""
+def run_newton(setting: Setting, case: str, duration: float, worlds: int) -> dict:
+    """One motion in Newton's SolverMuJoCo (MuJoCo Warp) on the CPU; world 0 is recorded."""
     import warp as wp
 
     from cassie_warp.sim import CassieSim, SimCfg
 
     wp.config.quiet = True
+    spec = CASES[case]
     cfg = SimCfg(
-        physics_dt=setting.dt, integrator=setting.integrator, iterations=setting.iterations, ls_iterations=setting.ls_iterations
+        physics_dt=setting.dt,
+        integrator=setting.integrator,
+        iterations=setting.iterations,
+        ls_iterations=setting.ls_iterations,
+        test_stand=spec["stand"],
     )
     sim = CassieSim(cfg, num_worlds=worlds, device="cpu")
-    sim.set_state(robot.STANDING_QPOS)
+    sim.set_state(initial_qpos(sim.solver.mj_model, spec["stand"]))
     d = sim.solver.mjw_data
     connects = connect_rows(sim.solver.mj_model)
     qpos, loop = [], 0.0
     start = time.perf_counter()
-    for _ in range(int(round(duration / POLICY_DT))):
+    for k in range(int(round(duration / POLICY_DT))):
+        sim.pd_target.assign(np.tile(spec["targets"](k * POLICY_DT), (worlds, 1)).astype(np.float32))
         sim.step()
         qpos.append(sim.qpos.numpy()[0].astype(np.float64))
         n = int(d.nefc.numpy()[0])
-        rows = (d.efc.type.numpy()[0, :n] == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)) & np.isin(d.efc.id.numpy()[0, :n], connects)
+        eq = d.efc.type.numpy()[0, :n] == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+        rows = eq & np.isin(d.efc.id.numpy()[0, :n], connects)
         loop = max(loop, float(np.linalg.norm(d.efc.pos.numpy()[0, :n][rows].reshape(-1, 3), axis=1).max()))
     wall = time.perf_counter() - start
     qpos = np.array(qpos)
@@ -230,18 +237,19 @@ def run_newton(setting: Setting, duration: float, worlds: int) -> dict:
                 ms_per_step=wall / (len(qpos) * sim.substeps) * 1e3)  # fmt: skip
 
 
-def confirm_in_newton(settings: list[Setting], duration: float, worlds: int) -> list[dict]:
-    ref = run_mujoco(REFERENCE, "fall", duration)
+def confirm_in_newton(settings: list[Setting], cases: list[str], duration: float, worlds: int) -> list[dict]:
     out = []
-    for s in settings:
-        newton = run_newton(s, duration, worlds)
-        same = ref if s == REFERENCE else run_mujoco(s, "fall", duration)
-        row = dict(label=s.label, setting=asdict(s), finite=newton["finite"], loop_max_mm=newton["loop_max_mm"])
-        row["vs_reference"] = deviation(newton["qpos"], ref["qpos"])
-        row["vs_mujoco_same_setting"] = deviation(newton["qpos"], same["qpos"])
-        row["cpu_ms_per_step"] = newton["ms_per_step"]
-        out.append(row)
-        print(f"  newton {s.label:42s} {row['vs_reference']}", flush=True)
+    for case in cases:
+        ref = run_mujoco(REFERENCE, case, duration)
+        for s in settings:
+            newton = run_newton(s, case, duration, worlds)
+            same = ref if s == REFERENCE else run_mujoco(s, case, duration)
+            row = dict(label=s.label, case=case, setting=asdict(s), finite=newton["finite"], loop_max_mm=newton["loop_max_mm"])
+            row["vs_reference"] = deviation(newton["qpos"], ref["qpos"])
+            row["vs_mujoco_same_setting"] = deviation(newton["qpos"], same["qpos"])
+            row["cpu_ms_per_step"] = newton["ms_per_step"]
+            out.append(row)
+            print(f"  newton {case} {s.label:42s} {row['vs_reference']}", flush=True)
     return out
 
 
@@ -287,13 +295,14 @@ def sweep_table(rows: list[dict]) -> str:
 
 def newton_table(rows: list[dict]) -> str:
     lines = [
-        "| setting (Newton, CPU) | vs 2 kHz reference: pelvis mm / joints rad | vs C MuJoCo, same setting | loop max mm | finite |",
-        "|---|---|---|---|---|",
+        "| motion | setting (Newton, CPU) | vs 2 kHz reference: pelvis mm / joints rad | vs C MuJoCo, same setting "
+        "| loop max mm | finite |",
+        "|---|---|---|---|---|---|",
     ]
     for r in rows:
         a, b = r["vs_reference"], r["vs_mujoco_same_setting"]
         lines.append(
-            f"| {r['label']} | {a['pelvis_mm']:.2g} / {a['joint_rad']:.2g} | {b['pelvis_mm']:.2g} / {b['joint_rad']:.2g} "
+            f"| {r['case']} | {r['label']} | {a['pelvis_mm']:.2g} / {a['joint_rad']:.2g} | {b['pelvis_mm']:.2g} / {b['joint_rad']:.2g} "
             f"| {r['loop_max_mm']:.3g} | {r['finite']} |"
         )
     return "\n".join(lines)
@@ -304,7 +313,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--quick", action="store_true", help="few settings, short motions (a smoke run)")
     parser.add_argument("--no-newton", action="store_true", help="skip the confirmation runs in Newton")
     parser.add_argument("--newton-candidates", type=int, default=3, help="acceptable settings to confirm in Newton")
-    parser.add_argument("--newton-duration", type=float, default=0.25, help="length of the Newton fall [s]")
+    parser.add_argument("--newton-cases", nargs="+", default=["fall"], choices=list(CASES), help="motions to confirm")
+    parser.add_argument("--newton-duration", type=float, default=0.25, help="length of the Newton runs [s]")
     parser.add_argument("--newton-worlds", type=int, default=2)
     parser.add_argument("--out", help="write the results as JSON here")
     args = parser.parse_args(argv)
@@ -332,8 +342,8 @@ def main(argv: list[str] | None = None) -> dict:
         if len(candidates) > 1:
             # Newton's own default integrator, on the cheapest candidate.
             candidates.append(replace(candidates[1], integrator="implicitfast"))
-        print(f"\nNewton (CPU, {args.newton_worlds} worlds), fall, {newton_duration} s", flush=True)
-        results["newton"] = confirm_in_newton(candidates, newton_duration, args.newton_worlds)
+        print(f"\nNewton (CPU, {args.newton_worlds} worlds), {newton_duration} s", flush=True)
+        results["newton"] = confirm_in_newton(candidates, args.newton_cases, newton_duration, args.newton_worlds)
         results["newton_duration"] = newton_duration
         print("\n" + newton_table(results["newton"]))
     if args.out:
