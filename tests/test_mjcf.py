@@ -143,7 +143,8 @@ def test_standing_pose_closes_loops_and_touches_floor(model):
     assert np.abs(d.efc_pos[equality]).max() < 1e-5
     for side in robot.SIDES:
         foot = _id(model, mujoco.mjtObj.mjOBJ_BODY, f"{side}_foot")
-        geoms = [g for g in np.flatnonzero(model.geom_bodyid == foot) if model.geom_contype[g] or model.geom_conaffinity[g]]
+        body_geoms = np.flatnonzero(model.geom_bodyid == foot)
+        geoms = [g for g in body_geoms if model.geom_contype[g] or model.geom_conaffinity[g]]
         assert len(geoms) == 1
         g = geoms[0]
         assert model.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE
@@ -175,9 +176,8 @@ def test_robot_index_tables(model):
     np.testing.assert_array_equal(model.jnt_dofadr[passive_ids], robot.PASSIVE_QVEL)
     np.testing.assert_allclose(robot.STANDING_QPOS[robot.MOTOR_QPOS], robot.NEUTRAL_MOTOR_POS, atol=1e-4)
     stiff = {model.jnt(j).name: model.jnt_stiffness[j] for j in range(model.njnt) if model.jnt_stiffness[j]}
-    assert stiff == {
-        f"{s}_{j}": k for s in robot.SIDES for j, k in (("shin", robot.SHIN_STIFFNESS), ("heel_spring", robot.HEEL_SPRING_STIFFNESS))
-    }
+    springs = (("shin", robot.SHIN_STIFFNESS), ("heel_spring", robot.HEEL_SPRING_STIFFNESS))
+    assert stiff == {f"{s}_{j}": k for s in robot.SIDES for j, k in springs}
     foot_site = _id(model, mujoco.mjtObj.mjOBJ_SITE, "left_foot_center")
     np.testing.assert_allclose(model.site_pos[foot_site], robot.FOOT_CENTER)
 

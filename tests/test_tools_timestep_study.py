@@ -10,9 +10,8 @@ TOOL = Path(__file__).resolve().parents[1] / "tools" / "timestep_study.py"
 
 def test_timestep_study_quick(tmp_path):
     out = tmp_path / "study.json"
-    proc = subprocess.run(
-        [sys.executable, str(TOOL), "--quick", "--no-newton", "--out", str(out)], capture_output=True, text=True, timeout=300
-    )
+    cmd = [sys.executable, str(TOOL), "--quick", "--no-newton", "--out", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "| setting |" in proc.stdout
     rows = {r["label"]: r for r in json.loads(out.read_text())["sweep"]}

@@ -111,7 +111,8 @@ def closed_loop_controls(m: mujoco.MjModel, nstep: int) -> np.ndarray:
     d.qpos[:] = robot.STANDING_QPOS
     ctrl = np.zeros((nstep, m.nu))
     for k in range(nstep):
-        tau = robot.PD_KP * (robot.NEUTRAL_MOTOR_POS - d.qpos[robot.MOTOR_QPOS]) - robot.PD_KD * d.qvel[robot.MOTOR_QVEL]
+        error = robot.NEUTRAL_MOTOR_POS - d.qpos[robot.MOTOR_QPOS]
+        tau = robot.PD_KP * error - robot.PD_KD * d.qvel[robot.MOTOR_QVEL]
         ctrl[k] = np.clip(tau / robot.GEAR, -robot.MOTOR_TORQUE_LIMIT, robot.MOTOR_TORQUE_LIMIT)
         d.ctrl[:] = ctrl[k]
         mujoco.mj_step(m, d)
@@ -202,7 +203,9 @@ def table(results: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--device", default="cuda:0", help="Warp device for Newton (cuda:0 or cpu)")
-    parser.add_argument("--worlds", type=int, nargs="+", help="Newton world counts (default 1024 4096 8192 16384; cpu: 4)")
+    parser.add_argument(
+        "--worlds", type=int, nargs="+", help="Newton world counts (default 1024 4096 8192 16384; on cpu 4)"
+    )
     parser.add_argument("--policy-steps", type=int, default=20, help="timed policy steps per repeat (0.5 s at 40 Hz)")
     parser.add_argument("--warmup", type=int, default=2, help="untimed policy steps (compilation, graph capture)")
     parser.add_argument("--repeats", type=int, default=5)
@@ -220,7 +223,10 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
 
     cfg = SimCfg(
-        physics_dt=args.physics_dt, integrator=args.integrator, iterations=args.iterations, ls_iterations=args.ls_iterations
+        physics_dt=args.physics_dt,
+        integrator=args.integrator,
+        iterations=args.iterations,
+        ls_iterations=args.ls_iterations,
     )
     cfg.validate()
     device = str(wp.get_device(args.device))
@@ -253,7 +259,8 @@ def main(argv: list[str] | None = None) -> dict:
             results.append(r)
     if not args.no_mujoco:
         r = bench_mujoco(cfg, args)
-        print(f"  mujoco {r['device']} {r['worlds']} worlds: {r['steps_per_s']:,.0f} steps/s ({r['control']})", flush=True)
+        print(f"  mujoco {r['device']} {r['worlds']} worlds: {r['steps_per_s']:,.0f} steps/s", flush=True)
+        print(f"    control: {r['control']}", flush=True)
         results.append(r)
     print("\n" + table(results))
     out = dict(settings=settings, environment=env, results=results)

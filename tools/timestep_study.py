@@ -165,7 +165,10 @@ def sweep(settings: list[Setting], durations: dict[str, float]) -> list[dict]:
         row = dict(label=label, setting=asdict(setting), scale_bar=bool(kwargs), same_as=None, cases={})
         runs = {}
         for case in CASES:
-            run = refs[case] if (setting == REFERENCE and not kwargs) else run_mujoco(setting, case, durations[case], **kwargs)
+            if setting == REFERENCE and not kwargs:
+                run = refs[case]
+            else:
+                run = run_mujoco(setting, case, durations[case], **kwargs)
             runs[case] = run["qpos"]
             ref = refs[case]
             result = {k: v for k, v in run.items() if k != "qpos"} | deviation(run["qpos"], ref["qpos"])
@@ -191,7 +194,8 @@ def sweep(settings: list[Setting], durations: dict[str, float]) -> list[dict]:
                     break
             trajectories.append((row, runs))
         rows.append(row)
-        print(f"  {label:42s} {'ok' if row['ok'] else '--'}{'  = ' + row['same_as'] if row['same_as'] else ''}", flush=True)
+        same = f"  = {row['same_as']}" if row["same_as"] else ""
+        print(f"  {label:42s} {'ok' if row['ok'] else '--'}{same}", flush=True)
     return rows
 
 
@@ -244,7 +248,8 @@ def confirm_in_newton(settings: list[Setting], cases: list[str], duration: float
         for s in settings:
             newton = run_newton(s, case, duration, worlds)
             same = ref if s == REFERENCE else run_mujoco(s, case, duration)
-            row = dict(label=s.label, case=case, setting=asdict(s), finite=newton["finite"], loop_max_mm=newton["loop_max_mm"])
+            row = dict(label=s.label, case=case, setting=asdict(s), finite=newton["finite"])
+            row["loop_max_mm"] = newton["loop_max_mm"]
             row["vs_reference"] = deviation(newton["qpos"], ref["qpos"])
             row["vs_mujoco_same_setting"] = deviation(newton["qpos"], same["qpos"])
             row["cpu_ms_per_step"] = newton["ms_per_step"]
@@ -289,7 +294,9 @@ def sweep_table(rows: list[dict]) -> str:
     swept = [r for r in rows if not r["scale_bar"]]
     implicit = [r for r in swept if r["setting"]["integrator"] == "implicitfast"]
     if implicit and all(r["same_as"] and r["same_as"].startswith("euler") for r in implicit):
-        lines.append("implicitfast reproduced euler bit for bit at every timestep and iteration count, so only euler is listed.")
+        lines.append(
+            "implicitfast reproduced euler bit for bit at every timestep and iteration count, so only euler is listed."
+        )
     return "\n".join(lines)
 
 
@@ -302,7 +309,8 @@ def newton_table(rows: list[dict]) -> str:
     for r in rows:
         a, b = r["vs_reference"], r["vs_mujoco_same_setting"]
         lines.append(
-            f"| {r['case']} | {r['label']} | {a['pelvis_mm']:.2g} / {a['joint_rad']:.2g} | {b['pelvis_mm']:.2g} / {b['joint_rad']:.2g} "
+            f"| {r['case']} | {r['label']} | {a['pelvis_mm']:.2g} / {a['joint_rad']:.2g} "
+            f"| {b['pelvis_mm']:.2g} / {b['joint_rad']:.2g} "
             f"| {r['loop_max_mm']:.3g} | {r['finite']} |"
         )
     return "\n".join(lines)
@@ -320,7 +328,8 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
 
     if args.quick:
-        settings = [Setting(i, dt, it, ls) for i in INTEGRATORS for dt in (0.0005, 0.0025) for it, ls in ((4, 4), (100, 50))]
+        grid = [(dt, it, ls) for dt in (0.0005, 0.0025) for it, ls in ((4, 4), (100, 50))]
+        settings = [Setting(i, dt, it, ls) for i in INTEGRATORS for dt, it, ls in grid]
         durations = {case: 0.5 * spec["duration"] for case, spec in CASES.items()}
         newton_candidates, newton_duration = min(args.newton_candidates, 1), min(args.newton_duration, 0.1)
     else:

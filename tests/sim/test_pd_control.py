@@ -123,7 +123,8 @@ def test_torque_delay():
         commanded.append(np.clip(tau, -robot.JOINT_TORQUE_LIMIT, robot.JOINT_TORQUE_LIMIT))
         sim.step()
         applied.append(sim.joint_torque.numpy().astype(np.float64))
-        np.testing.assert_allclose(sim.solver.mjw_data.qfrc_actuator.numpy()[:, robot.MOTOR_QVEL], applied[-1], atol=1e-3)
+        qfrc = sim.solver.mjw_data.qfrc_actuator.numpy()[:, robot.MOTOR_QVEL]
+        np.testing.assert_allclose(qfrc, applied[-1], atol=1e-3)
     commanded, applied = np.array(commanded), np.array(applied)
     assert np.abs(commanded).max() > 10.0
     for w, k in enumerate(delays):
