@@ -45,7 +45,7 @@ class CassieFootstepEnv(VecEnv):
             self.buf = EnvBuffers.allocate(n, len(REWARD_TERMS))
             self._make_params()
             self._copy_nominal_dynamics()
-            self._standing_qpos = wp.array(robot.STANDING_QPOS, dtype=float)
+            self._standing_qpos = wp.array(self.sim.standing_qpos, dtype=float)
             self._motor_qpos = wp.array(robot.MOTOR_QPOS, dtype=int)
             self._measured_qpos = wp.array(robot.MEASURED_QPOS, dtype=int)
             self._measured_qvel = wp.array(robot.MEASURED_QVEL, dtype=int)
@@ -107,6 +107,8 @@ class CassieFootstepEnv(VecEnv):
         ep.nominal_delay = int(round(0.5 * (d.torque_delay[0] + d.torque_delay[1]) / dt))
         ep.joint_noise, ep.pelvis_vel_noise = d.init_joint_noise, d.init_pelvis_vel
         ep.pelvis_body = self._mj_body_id(robot.PELVIS_BODY)
+        # On a test stand the pelvis pose is the weld's, so the start keeps it.
+        ep.free_base = int(not self.cfg.sim.test_stand)
         self.reset_params = ep
 
     def _mj_body_id(self, name: str) -> int:

@@ -33,6 +33,7 @@ class ResetParams:
     pelvis_vel_noise: float
     nominal_delay: int
     pelvis_body: int
+    free_base: int
 
 
 @wp.func
@@ -113,11 +114,12 @@ def reset_worlds(
     yaw = wp.randf(rng, -3.14159265, 3.14159265)
     for i in range(standing_qpos.shape[0]):
         reset_qpos_out[w, i] = standing_qpos[i]
-    reset_qpos_out[w, 0] = 0.0
-    reset_qpos_out[w, 1] = 0.0
-    qy = half_angle_yaw_wxyz(yaw)
-    for i in range(4):
-        reset_qpos_out[w, 3 + i] = qy[i]
+    if rp.free_base != 0:
+        qy = half_angle_yaw_wxyz(yaw)
+        for i in range(4):
+            reset_qpos_out[w, 3 + i] = qy[i]
+    else:
+        yaw = 0.0
     # Noise on the hip joints only: the knee and foot sit in the loop closures.
     for leg in range(2):
         for j in range(3):
@@ -126,7 +128,7 @@ def reset_worlds(
     for i in range(reset_qvel_out.shape[1]):
         reset_qvel_out[w, i] = 0.0
     for i in range(2):
-        reset_qvel_out[w, i] = wp.randf(rng, -rp.pelvis_vel_noise, rp.pelvis_vel_noise)
+        reset_qvel_out[w, i] = float(rp.free_base) * wp.randf(rng, -rp.pelvis_vel_noise, rp.pelvis_vel_noise)
 
     if rp.randomize != 0:
         torque_delay_out[w] = wp.randi(rng, rp.delay_lo, rp.delay_hi + 1)

@@ -218,15 +218,40 @@ def generate_xml() -> str:
     return spec_to_xml(build_spec())
 
 
+TERRAIN_TILE_HALF_HEIGHT = 0.1
+
+
+def add_terrain_tiles(spec: mujoco.MjSpec, tiles: int, size: float, keep_clear: float) -> int:
+    """Add a grid of static box tiles (tops at the floor until raised); return how many."""
+    count = 0
+    half = 0.5 * size
+    for i in range(tiles):
+        for j in range(tiles):
+            x, y = (i - 0.5 * (tiles - 1)) * size, (j - 0.5 * (tiles - 1)) * size
+            if np.hypot(x, y) < keep_clear:
+                continue
+            g = spec.worldbody.add_geom(
+                name=f"tile_{count}",
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[half, half, TERRAIN_TILE_HALF_HEIGHT],
+                pos=[x, y, -TERRAIN_TILE_HALF_HEIGHT],
+            )
+            g.condim = 3
+            g.conaffinity = _FLOOR_CONAFFINITY
+            g.friction = [tables.FLOOR_FRICTION, 0.005, 0.0001]
+            g.rgba = [0.45, 0.5, 0.55, 1.0]
+            count += 1
+    return count
+
+
 TEST_STAND_SOLREF = (0.002, 1.0)
 
 
-def test_stand_xml(model_xml: Path | str = MODEL_XML, height: float = 1.5) -> str:
-    """The model with its pelvis welded to the world at ``height`` metres, feet clear of the floor.
+def add_test_stand(spec: mujoco.MjSpec, height: float = 1.5) -> None:
+    """Weld the pelvis to the world at ``height`` metres, feet clear of the floor.
 
     A weld keeps the free joint, so qpos/qvel keep the free-floating layout of ``robot.py``.
     """
-    spec = mujoco.MjSpec.from_file(str(model_xml))
     pelvis = spec.body(robot.PELVIS_BODY)
     pelvis.pos = [0.0, 0.0, height]
     weld = spec.add_equality(name="test_stand")
@@ -238,6 +263,12 @@ def test_stand_xml(model_xml: Path | str = MODEL_XML, height: float = 1.5) -> st
     weld.solref = list(TEST_STAND_SOLREF)
     for key in list(spec.keys):
         spec.delete(key)
+
+
+def test_stand_xml(model_xml: Path | str = MODEL_XML, height: float = 1.5) -> str:
+    """The model on a test stand (see ``add_test_stand``), as MJCF text."""
+    spec = mujoco.MjSpec.from_file(str(model_xml))
+    add_test_stand(spec, height)
     return spec_to_xml(spec)
 
 

@@ -42,6 +42,13 @@ class SimCfg:
     """The robot's MJCF."""
     test_stand: bool = False
     """Weld the pelvis to the world at its initial pose (a test stand) instead of letting it fly."""
+    terrain_tiles: int = 0
+    """Uneven ground: a square grid of this many tiles per side (0: flat floor only). Each world's
+    tile heights are set with ``CassieSim.set_terrain_heights``."""
+    terrain_tile_size: float = 0.4
+    """Edge length of a terrain tile [m]."""
+    terrain_keep_clear: float = 0.5
+    """Tiles whose centre is closer than this to the origin [m] are left out (the robot starts there)."""
     torque_delay_max: int = 8
     """Length of the torque delay line [physics steps]; a world's delay is at most this."""
     torque_speed_limit: bool = False
@@ -71,6 +78,8 @@ class SimCfg:
         for name in ("iterations", "ls_iterations", "njmax", "nconmax"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.terrain_tiles < 0 or self.terrain_tile_size <= 0:
+            raise ValueError("terrain_tiles must be >= 0 and terrain_tile_size positive")
         if self.torque_delay_max < 0:
             raise ValueError(f"torque_delay_max must be >= 0, got {self.torque_delay_max}")
         if not Path(self.model_xml).is_file():

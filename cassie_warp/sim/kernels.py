@@ -72,6 +72,7 @@ def accumulate_foot_forces(
     # Model:
     left_foot_geom: int,
     right_foot_geom: int,
+    geom_bodyid: wp.array[int],
     # Data in:
     nacon_in: wp.array[int],
     contact_geom_in: wp.array[wp.vec2i],
@@ -82,18 +83,21 @@ def accumulate_foot_forces(
     # Out:
     foot_force_out: wp.array2d[float],
 ):
-    """Add each foot's normal contact force [N] to ``foot_force_out[world, foot]``.
+    """Add each foot's normal force from the ground [N] to ``foot_force_out[world, foot]``.
 
-    With a pyramidal cone the normal force of a contact is the sum of its pyramid-edge forces.
+    The ground is every geom of the world body (floor, terrain). With a pyramidal cone the normal
+    force of a contact is the sum of its pyramid-edge forces.
     """
     c = wp.tid()
     if c >= nacon_in[0]:
         return
     geoms = contact_geom_in[c]
     foot = foot_index(geoms[0], left_foot_geom, right_foot_geom)
+    other = geoms[1]
     if foot < 0:
         foot = foot_index(geoms[1], left_foot_geom, right_foot_geom)
-    if foot < 0:
+        other = geoms[0]
+    if foot < 0 or geom_bodyid[other] != 0:
         return
     dim = contact_dim_in[c]
     nrow = 1
@@ -147,6 +151,23 @@ def accumulate_foot_speed(
 ):
     world, foot = wp.tid()
     foot_speed_out[world, foot] += wp.length(foot_vel_in[world, foot])
+
+
+@wp.kernel
+def set_tile_heights(
+    # Model:
+    first_tile_geom: int,
+    tile_half_height: float,
+    # In:
+    heights_in: wp.array2d[float],
+    # Out:
+    geom_pos_out: wp.array2d[wp.vec3],
+):
+    """Place terrain tile ``k`` of world ``w`` so that its top is at ``heights_in[w, k]``."""
+    w, k = wp.tid()
+    g = first_tile_geom + k
+    p = geom_pos_out[w, g]
+    geom_pos_out[w, g] = wp.vec3(p[0], p[1], heights_in[w, k] - tile_half_height)
 
 
 @wp.kernel

@@ -8,12 +8,13 @@ the same state between steps and give body poses and velocities.
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import warp as wp
 
 import newton
 from cassie_warp import robot
-from cassie_warp.mjcf.build import test_stand_xml
+from cassie_warp.mjcf.build import TERRAIN_TILE_HALF_HEIGHT, add_terrain_tiles, add_test_stand, spec_to_xml
 from cassie_warp.sim import kernels
 from cassie_warp.sim.config import SimCfg
 
@@ -25,10 +26,22 @@ def _body_index(labels: list[str], name: str) -> int:
     return hits[0]
 
 
+def model_source(cfg: SimCfg) -> tuple[str, int]:
+    """The MJCF to simulate (the model file, on a test stand or with terrain tiles if asked), and
+    the number of terrain tiles."""
+    if not cfg.test_stand and cfg.terrain_tiles == 0:
+        return str(cfg.model_xml), 0
+    spec = mujoco.MjSpec.from_file(str(cfg.model_xml))
+    if cfg.test_stand:
+        add_test_stand(spec)
+    tiles = add_terrain_tiles(spec, cfg.terrain_tiles, cfg.terrain_tile_size, cfg.terrain_keep_clear)
+    return spec_to_xml(spec), tiles
+
+
 def build_model(cfg: SimCfg, num_worlds: int, device: str) -> newton.Model:
     """Cassie replicated into ``num_worlds`` independent worlds (they never collide)."""
     cassie = newton.ModelBuilder()
-    source = test_stand_xml(cfg.model_xml) if cfg.test_stand else str(cfg.model_xml)
+    source, _ = model_source(cfg)
     # Keeping the loop closures as MuJoCo equalities (rather than Newton loop joints) keeps
     # Newton's coordinates identical to MuJoCo's 35/32 layout.
     cassie.add_mjcf(source, convert_mjc_equality_constraints=False, parse_mujoco_options=False)
@@ -83,12 +96,12 @@ class CassieSim:
             self.state_1 = self.model.state()
             self.control = self.model.control()
             self._allocate()
-            standing = robot.STANDING_QPOS.copy()
+            self.standing_qpos = robot.STANDING_QPOS.copy()
             if cfg.test_stand:
                 # The stand's weld holds the pelvis at its qpos0 pose; starting elsewhere would
                 # yank the robot there (0.5 m) in the first steps.
-                standing[:7] = self.solver.mj_model.qpos0[:7]
-            self.reset_qpos.assign(np.tile(standing, (num_worlds, 1)).astype(np.float32))
+                self.standing_qpos[:7] = self.solver.mj_model.qpos0[:7]
+            self.reset_qpos.assign(np.tile(self.standing_qpos, (num_worlds, 1)).astype(np.float32))
             self.reset_qvel.zero_()
             self.world_mask.fill_(True)
             self.apply_reset()
@@ -107,6 +120,12 @@ class CassieSim:
         names = [mjm.body(i).name for i in range(mjm.nbody)]
         mj_feet = [next(i for i, n in enumerate(names) if n.endswith("_" + f)) for f in robot.FOOT_BODIES]
         self.foot_geoms = [int(np.flatnonzero(mjm.geom_bodyid == b)[0]) for b in mj_feet]
+        ground = np.flatnonzero(mjm.geom_bodyid == 0)
+        # The floor comes first, then the terrain tiles in the order they were added.
+        self.tile_geoms = ground[1:]
+        if len(self.tile_geoms) and np.any(np.diff(self.tile_geoms) != 1):
+            raise ValueError("terrain tiles are not contiguous in the compiled model")
+        self._geom_bodyid = wp.array(mjm.geom_bodyid.astype(np.int32), dtype=int)
 
     def _allocate(self) -> None:
         n, nu = self.num_worlds, robot.NU
@@ -197,6 +216,7 @@ class CassieSim:
             inputs=[
                 self.foot_geoms[0],
                 self.foot_geoms[1],
+                self._geom_bodyid,
                 d.nacon,
                 d.contact.geom,
                 d.contact.dim,
@@ -253,6 +273,31 @@ class CassieSim:
         for rows in (self.foot_force, self.foot_speed, self.joint_torque):
             wp.launch(kernels.clear_masked_rows, dim=rows.shape, inputs=[self.world_mask], outputs=[rows])
         self._foot_kinematics()
+
+    def perturb_velocity(self, dqvel: np.ndarray) -> None:
+        """Add ``dqvel`` (N, 32) to every world's qvel, e.g. a push: dv = impulse / mass on the
+        pelvis's linear entries. Unlike a reset, nothing else changes (delays, warm start)."""
+        d = self.solver.mjw_data
+        qvel = d.qvel.numpy() + np.asarray(dqvel, dtype=np.float32).reshape(self.num_worlds, robot.NV)
+        with wp.ScopedDevice(self.device):
+            d.qvel.assign(qvel)
+            self.solver._update_newton_state(self.model, self.state_0, d, state_prev=self.state_0)
+            self._foot_kinematics()
+
+    def set_terrain_heights(self, heights: np.ndarray) -> None:
+        """Heights [m] of each world's terrain tiles, shape (N, number of tiles)."""
+        heights = np.asarray(heights, dtype=np.float32)
+        if heights.shape != (self.num_worlds, len(self.tile_geoms)):
+            raise ValueError(f"expected heights of shape {(self.num_worlds, len(self.tile_geoms))}, got {heights.shape}")
+        if not len(self.tile_geoms):
+            return
+        with wp.ScopedDevice(self.device):
+            wp.launch(
+                kernels.set_tile_heights,
+                dim=heights.shape,
+                inputs=[int(self.tile_geoms[0]), TERRAIN_TILE_HALF_HEIGHT, wp.array(heights, dtype=float)],
+                outputs=[self.solver.mjw_model.geom_pos],
+            )
 
     def set_state(self, qpos: np.ndarray, qvel: np.ndarray | None = None, worlds=None) -> None:
         """Host-side convenience: reset ``worlds`` (default all) to the given MuJoCo states."""
