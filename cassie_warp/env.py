@@ -306,7 +306,11 @@ class CassieFootstepEnv(VecEnv):
 
     # ------------------------------------------------------------------ VecEnv
     def get_observations(self) -> TensorDict:
-        return TensorDict({"policy": self.obs_policy, "critic": self.obs_critic}, batch_size=[self.num_envs])
+        # Copies: the next step overwrites the buffers in place, and the learner keeps the
+        # observation it acted on until that step's transition is stored.
+        return TensorDict(
+            {"policy": self.obs_policy.clone(), "critic": self.obs_critic.clone()}, batch_size=[self.num_envs]
+        )
 
     def reset(self) -> TensorDict:
         """Reset every world."""
@@ -328,8 +332,8 @@ class CassieFootstepEnv(VecEnv):
             else:
                 self._step_body()
         dones = torch.maximum(self.terminated, self.time_outs)
-        extras = {"time_outs": self.time_outs, "log": self._step_log(dones)}
-        return self.get_observations(), self.rewards, dones, extras
+        extras = {"time_outs": self.time_outs.clone(), "log": self._step_log(dones)}
+        return self.get_observations(), self.rewards.clone(), dones, extras
 
     def _step_log(self, dones: torch.Tensor) -> dict[str, torch.Tensor]:
         """Device-side per-step metrics (no host sync): term means and running error/fall rates."""

@@ -122,3 +122,11 @@ def test_invalid_config_is_rejected_before_allocation():
     cfg.sim.policy_dt = 0.0251
     with pytest.raises(ValueError, match="whole number"):
         CassieFootstepEnv(cfg, device="cpu")
+
+
+def test_returned_observations_survive_the_next_step(env):
+    """The learner stores the observation it acted on after the following step."""
+    obs = env.get_observations()
+    kept = obs["policy"].clone()
+    env.step(torch.zeros(3, 10))
+    assert torch.equal(obs["policy"], kept)
