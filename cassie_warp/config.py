@@ -218,9 +218,9 @@ class EnvCfg:
     """Number of parallel worlds."""
     seed: int = 0
     """Seed of every random draw in the environment."""
-    action_scale: float = 1.0
+    action_scale: float = 0.5
     """PD setpoint = neutral pose + action_scale * action [rad]."""
-    action_clip: float = 1.5
+    action_clip: float = 2.0
     """Actions are clipped to +- this before scaling."""
     sim: SimCfg = field(default_factory=SimCfg)
     clock: ClockCfg = field(default_factory=ClockCfg)

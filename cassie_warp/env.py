@@ -157,6 +157,7 @@ class CassieFootstepEnv(VecEnv):
                 self.command_params,
                 self.cfg.seed,
                 b.step_counter,
+                b.command_length_max,
                 self._standing_qpos,
                 self._motor_qpos,
                 b.constant_cmd,
@@ -242,7 +243,16 @@ class CassieFootstepEnv(VecEnv):
         wp.launch(
             commands.clock_and_commands,
             dim=self.num_envs,
-            inputs=[self.command_params, self.cfg.seed, b.step_counter, sim.foot_pos, b.constant_cmd, b.sequence_cmd, b.external_gamma],
+            inputs=[
+                self.command_params,
+                self.cfg.seed,
+                b.step_counter,
+                b.command_length_max,
+                sim.foot_pos,
+                b.constant_cmd,
+                b.sequence_cmd,
+                b.external_gamma,
+            ],
             outputs=[
                 b.phase,
                 b.gamma,
@@ -368,6 +378,10 @@ class CassieFootstepEnv(VecEnv):
             "fall_rate": stats[STAT_FALLS] / episodes if episodes else float("nan"),
             "step_error_mean": err / touchdowns if touchdowns else float("nan"),
         }
+
+    def set_command_length_max(self, length: float) -> None:
+        """Cap the length of sampled training commands (graph-safe: read on the device)."""
+        self.buf.command_length_max.fill_(float(length))
 
     def set_constant_commands(self, commands: np.ndarray) -> None:
         """Per-world (L, theta) of the constant mode (and the first command of every driven mode)."""

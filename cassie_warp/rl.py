@@ -67,6 +67,40 @@ class PPOCfg:
             raise ValueError("ppo.gamma and ppo.lam must be in (0, 1]")
 
 
+@dataclass
+class CurriculumCfg:
+    """Grow the longest training command as the policy masters shorter ones."""
+
+    enabled: bool = True
+    """Start with short steps; without it every length of the range is trained from the start."""
+    start_length: float = 0.3
+    """Initial cap on the command length L [m]."""
+    increment: float = 0.05
+    """Raise of the cap after an iteration that meets both criteria [m]."""
+    max_fall_rate: float = 0.2
+    """Raise the cap only while episodes end in a fall less often than this."""
+    max_step_error: float = 0.2
+    """... and while the mean step error is below this [m]."""
+
+    def validate(self) -> None:
+        if self.start_length < 0 or self.increment <= 0:
+            raise ValueError("curriculum.start_length must be >= 0 and curriculum.increment positive")
+
+
+class CommandCurriculum:
+    def __init__(self, cfg: CurriculumCfg, env, length_max: float, start: float | None = None):
+        self.cfg, self.env, self.length_max = cfg, env, length_max
+        self.length = length_max if not cfg.enabled else min(length_max, cfg.start_length if start is None else start)
+        env.set_command_length_max(self.length)
+
+    def update(self, stats: dict) -> None:
+        fall, err = stats["fall_rate"], stats["step_error_mean"]
+        good = (fall == fall and fall < self.cfg.max_fall_rate) and (err == err and err < self.cfg.max_step_error)
+        if self.cfg.enabled and good and self.length < self.length_max:
+            self.length = min(self.length_max, self.length + self.cfg.increment)
+            self.env.set_command_length_max(self.length)
+
+
 def _model_cfg(cfg: PPOCfg, stochastic: bool) -> dict:
     model = {
         "class_name": "RNNModel",
@@ -170,9 +204,10 @@ def atomic_write_json(path: str | os.PathLike, obj) -> None:
 class ProgressLogger(Logger):
     """rsl-rl's logger (TensorBoard and all), printing one line per iteration and writing metrics.jsonl."""
 
-    def __init__(self, *args, env, verbose: bool = False, **kwargs):
+    def __init__(self, *args, env, curriculum: CommandCurriculum, verbose: bool = False, **kwargs):
         super().__init__(*args, **kwargs)
         self.env = env
+        self.curriculum = curriculum
         self.verbose = verbose
         self.start_time = time.time()
         self.history: list[dict] = []
@@ -182,6 +217,7 @@ class ProgressLogger(Logger):
         with contextlib.redirect_stdout(buffer) if not self.verbose else contextlib.nullcontext():
             super().log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time, learn_time=learn_time, **kwargs)
         stats = self.env.read_stats()
+        self.curriculum.update(stats)
         rewards = list(self.rewbuffer)
         lengths = list(self.lenbuffer)
         done = it + 1 - start_it
@@ -197,6 +233,7 @@ class ProgressLogger(Logger):
             "fall_rate": stats["fall_rate"],
             "nonfinite_resets": stats["nonfinite_resets"],
             "action_std": float(kwargs["action_std"].detach().mean()),
+            "command_length_max": self.curriculum.length,
         }
         self.history.append(row)
         eta = self.tot_time / done * (total_it - start_it - done)
@@ -204,7 +241,8 @@ class ProgressLogger(Logger):
             print(
                 f"it {it + 1:5d}/{total_it}  {row['steps_per_s']:9.0f} steps/s  ETA {eta / 60:5.1f} min  "
                 f"reward {row['mean_reward']:7.2f}  ep.len {row['mean_episode_length']:6.1f}  "
-                f"step err {row['step_error_m']:.3f} m  falls {row['fall_rate']:.3f}  std {row['action_std']:.2f}",
+                f"step err {row['step_error_m']:.3f} m  falls {row['fall_rate']:.3f}  std {row['action_std']:.2f}  "
+                f"L<={self.curriculum.length:.2f}",
                 flush=True,
             )
             if self.writer is not None:
@@ -218,11 +256,20 @@ class ProgressLogger(Logger):
 class CassieRunner(OnPolicyRunner):
     """OnPolicyRunner with atomic checkpoints that record the interface and resume exactly."""
 
-    def __init__(self, env, ppo_cfg: PPOCfg, log_dir: str | None, device: str, verbose: bool = False):
+    def __init__(
+        self,
+        env,
+        ppo_cfg: PPOCfg,
+        log_dir: str | None,
+        device: str,
+        verbose: bool = False,
+        curriculum: CurriculumCfg | None = None,
+    ):
         self.ppo_cfg = ppo_cfg
         train_cfg = rsl_rl_cfg(ppo_cfg)
         super().__init__(env, train_cfg, log_dir=log_dir, device=device)
         old = self.logger
+        self.curriculum = CommandCurriculum(curriculum or CurriculumCfg(enabled=False), env, env.cfg.commands.step_length[1])
         self.logger = ProgressLogger(
             log_dir=log_dir,
             cfg=self.cfg,
@@ -233,6 +280,7 @@ class CassieRunner(OnPolicyRunner):
             gpu_global_rank=self.gpu_global_rank,
             device=self.device,
             env=env,
+            curriculum=self.curriculum,
             verbose=verbose,
         )
         self.logger.git_status_repos = old.git_status_repos
@@ -246,6 +294,7 @@ class CassieRunner(OnPolicyRunner):
             "interface": interface_signature(self.ppo_cfg),
             "env_step_counter": int(self.env.buf.step_counter.numpy()[0]),
             "ppo_cfg": asdict(self.ppo_cfg),
+            "command_length_max": self.curriculum.length,
         }
         atomic_write_bytes(path, lambda tmp: torch.save(saved, tmp))
         self.logger.save_model(path, self.current_learning_iteration)
@@ -258,6 +307,10 @@ class CassieRunner(OnPolicyRunner):
         counter = data["infos"].get("env_step_counter")
         if counter is not None:
             self.env.buf.step_counter.assign([counter])
+        length = data["infos"].get("command_length_max")
+        if length is not None:
+            self.curriculum.length = length
+            self.env.set_command_length_max(length)
         return data["infos"]
 
     def export(self, out_dir: str | os.PathLike, stem: str = "policy") -> dict[str, Path]:

@@ -57,6 +57,7 @@ class EnvBuffers:
     critic_obs: wp.array  # (N, NUM_CRITIC_OBS)
     # Random streams advance with this counter
     step_counter: wp.array  # (1,) int
+    command_length_max: wp.array  # (1,) float cap on sampled command lengths [m] (a curriculum)
 
     @classmethod
     def allocate(cls, n: int, num_terms: int) -> EnvBuffers:
@@ -75,6 +76,7 @@ class EnvBuffers:
             "policy_obs": wp.zeros((n, NUM_POLICY_OBS), dtype=float),
             "critic_obs": wp.zeros((n, NUM_CRITIC_OBS), dtype=float),
             "step_counter": wp.zeros(1, dtype=int),
+            "command_length_max": wp.full(1, 1e6, dtype=float),
         }
         arrays = {}
         for f in fields(cls):

@@ -22,7 +22,7 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from cassie_warp.config import EnvCfg, footstep_env_cfg  # noqa: E402
-from cassie_warp.rl import CheckpointError, PPOCfg, atomic_write_json  # noqa: E402
+from cassie_warp.rl import CheckpointError, CurriculumCfg, PPOCfg, atomic_write_json  # noqa: E402
 
 
 @dataclass
@@ -47,6 +47,8 @@ class TrainArgs:
     """Environment configuration (any field can be overridden, e.g. --env.rewards.step 3)."""
     ppo: PPOCfg = field(default_factory=PPOCfg)
     """PPO and network configuration."""
+    curriculum: CurriculumCfg = field(default_factory=CurriculumCfg)
+    """Command-length curriculum."""
 
 
 def _git_commit() -> str:
@@ -82,6 +84,7 @@ def main(args: TrainArgs) -> Path:
     # Bad values fail here, before any simulator or GPU memory exists.
     args.env.validate()
     args.ppo.validate()
+    args.curriculum.validate()
     if args.resume is not None and not Path(args.resume).is_file():
         raise SystemExit(f"--resume: checkpoint not found: {args.resume}")
 
@@ -96,7 +99,9 @@ def main(args: TrainArgs) -> Path:
     run_dir = Path(args.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     env = CassieFootstepEnv(args.env, device=args.device)
-    runner = CassieRunner(env, args.ppo, log_dir=str(run_dir), device=args.device, verbose=args.verbose)
+    runner = CassieRunner(
+        env, args.ppo, log_dir=str(run_dir), device=args.device, verbose=args.verbose, curriculum=args.curriculum
+    )
     runner.add_git_repo_to_log(str(REPO))
     start_iteration = 0
     if args.resume is not None:
@@ -111,9 +116,10 @@ def main(args: TrainArgs) -> Path:
         "git_commit": _git_commit(),
         "device": args.device,
         "gpu": torch.cuda.get_device_name(args.device) if args.device.startswith("cuda") else None,
-        "args": {k: str(v) for k, v in asdict(args).items() if k not in ("env", "ppo")},
+        "args": {k: str(v) for k, v in asdict(args).items() if k not in ("env", "ppo", "curriculum")},
         "env": asdict(args.env),
         "ppo": asdict(args.ppo),
+        "curriculum": asdict(args.curriculum),
     }
     atomic_write_json(run_dir / "config.json", config)
 

@@ -82,8 +82,10 @@ def gamma_heuristic(average: wp.vec2, target: wp.vec2) -> float:
 
 
 @wp.func
-def sample_command(rng: wp.uint32, p: CommandParams) -> wp.vec2:
-    return wp.vec2(wp.randf(rng, p.length_lo, p.length_hi), wp.randf(rng, p.angle_lo, p.angle_hi))
+def sample_command(rng: wp.uint32, p: CommandParams, length_max: float) -> wp.vec2:
+    """A training command; ``length_max`` (a curriculum's current limit) caps L."""
+    hi = wp.max(wp.min(p.length_hi, length_max), p.length_lo)
+    return wp.vec2(wp.randf(rng, p.length_lo, hi), wp.randf(rng, p.angle_lo, p.angle_hi))
 
 
 @wp.func
@@ -131,6 +133,7 @@ def clock_and_commands(
     p: CommandParams,
     seed: int,
     step_counter_in: wp.array[int],
+    length_max_in: wp.array[float],
     # Inputs:
     foot_pos_in: wp.array2d[wp.vec3],
     constant_cmd_in: wp.array[wp.vec2],
@@ -194,5 +197,5 @@ def clock_and_commands(
         swing_ratio[w] = wp.randf(rng, p.ratio_lo, p.ratio_hi)
         if p.gamma_mode == GAMMA_SAMPLED:
             gamma[w] = wp.randf(rng, p.gamma_lo, p.gamma_hi)
-        pending_cmd[w] = sample_command(rng, p)
+        pending_cmd[w] = sample_command(rng, p, length_max_in[0])
         turn_rate[w] = wp.randf(rng, p.turn_lo, p.turn_hi)

@@ -70,6 +70,7 @@ def reset_worlds(
     cp: CommandParams,
     seed: int,
     step_counter_in: wp.array[int],
+    length_max_in: wp.array[float],
     standing_qpos: wp.array[float],
     motor_qpos_adr: wp.array[int],
     constant_cmd_in: wp.array[wp.vec2],
@@ -158,7 +159,7 @@ def reset_worlds(
         gamma = cp.fixed_gamma
     # Training starts anywhere in the cycle with a random command; driven modes start from the
     # per-world command buffer at phase 0 (the left foot has just touched down).
-    command = sample_command(rng, cp)
+    command = sample_command(rng, cp, length_max_in[0])
     phase = wp.randf(rng)
     if cp.mode != MODE_TRAIN:
         command = constant_cmd_in[w]

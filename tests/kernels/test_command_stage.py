@@ -32,7 +32,7 @@ def run_stage(p, b: EnvBuffers, foot_pos: wp.array, step: int):
     wp.launch(
         commands.clock_and_commands,
         dim=b.phase.shape[0],
-        inputs=[p, 7, b.step_counter, foot_pos, b.constant_cmd, b.sequence_cmd, b.external_gamma],
+        inputs=[p, 7, b.step_counter, b.command_length_max, foot_pos, b.constant_cmd, b.sequence_cmd, b.external_gamma],
         outputs=[
             b.phase, b.gamma, b.swing_ratio, b.heading, b.turn_rate, b.pending_cmd, b.foot_cmd, b.last_cmd,
             b.cmd_average, b.target, b.td_count, b.touchdown, b.step_error, b.stats, b.step_error_sum,
