@@ -14,6 +14,7 @@ from tensordict import TensorDict
 
 from cassie_warp import robot
 from cassie_warp.config import REWARD_TERMS, EnvCfg
+from cassie_warp.graph import GraphRunner
 from cassie_warp.kernels import actions as action_kernels
 from cassie_warp.kernels import commands, events, observations, rewards
 from cassie_warp.kernels.clock import vonmises_cdf_gain
@@ -58,7 +59,7 @@ class CassieFootstepEnv(VecEnv):
             torch.cuda.set_stream(wp.stream_to_torch(self.wp_device.stream))
         self._torch_views()
         self._log_state = torch.zeros(4, device=self.device)
-        self._graph = None
+        self._step_runner = GraphRunner(self._step_body, self.wp_device, cfg.sim.use_cuda_graph)
         self.reset()
 
     # ------------------------------------------------------------------ set-up
@@ -332,15 +333,7 @@ class CassieFootstepEnv(VecEnv):
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         self.actions.copy_(actions)
-        with wp.ScopedDevice(self.wp_device):
-            if self.wp_device.is_cuda and self.cfg.sim.use_cuda_graph:
-                if self._graph is None:
-                    with wp.ScopedCapture() as capture:
-                        self._step_body()
-                    self._graph = capture.graph
-                wp.capture_launch(self._graph)
-            else:
-                self._step_body()
+        self._step_runner()
         dones = torch.maximum(self.terminated, self.time_outs)
         extras = {"time_outs": self.time_outs.clone(), "log": self._step_log(dones)}
         return self.get_observations(), self.rewards.clone(), dones, extras

@@ -14,6 +14,7 @@ import warp as wp
 
 import newton
 from cassie_warp import robot
+from cassie_warp.graph import GraphRunner
 from cassie_warp.mjcf.build import TERRAIN_TILE_HALF_HEIGHT, add_terrain_tiles, add_test_stand, spec_to_xml
 from cassie_warp.sim import kernels
 from cassie_warp.sim.config import SimCfg
@@ -105,7 +106,7 @@ class CassieSim:
             self.reset_qvel.zero_()
             self.world_mask.fill_(True)
             self.apply_reset()
-        self.graph = None
+        self._runner = GraphRunner(self.simulate, self.device, cfg.use_cuda_graph)
 
     # ------------------------------------------------------------------ set-up
     def _check_layout(self) -> None:
@@ -242,15 +243,7 @@ class CassieSim:
 
     def step(self) -> None:
         """Advance one policy period (``substeps`` physics steps) with the current ``pd_target``."""
-        with wp.ScopedDevice(self.device):
-            if self.device.is_cuda and self.cfg.use_cuda_graph:
-                if self.graph is None:
-                    with wp.ScopedCapture() as capture:
-                        self.simulate()
-                    self.graph = capture.graph
-                wp.capture_launch(self.graph)
-            else:
-                self.simulate()
+        self._runner()
 
     # ------------------------------------------------------------------ resets
     def apply_reset(self) -> None:
