@@ -86,7 +86,7 @@ def bench_newton(cfg: SimCfg, num_worlds: int, device: str, args) -> dict:
         steps_per_s=steps / median,
         build_s=build_s,
         warmup_s=warmup_s,
-        cuda_graph=bool(sim.graph is not None),
+        cuda_graph=sim.graph_captured,
         finite=bool(np.isfinite(sim.qpos.numpy()).all()),
     )
 

@@ -169,6 +169,11 @@ class CassieSim:
         return self.state_0.body_q.reshape((self.num_worlds, self.bodies_per_world))
 
     @property
+    def graph_captured(self) -> bool:
+        """Whether ``step`` replays a captured CUDA graph."""
+        return self._runner.graph is not None
+
+    @property
     def physics_dt(self) -> float:
         return self.cfg.physics_dt
 
