@@ -246,8 +246,8 @@ class EnvCfg:
             )
 
 
-TRAINING_PHYSICS = {"physics_dt": 0.0025, "iterations": 10, "ls_iterations": 10}
-"""Physics settings for training: Euler at 400 Hz with 10 solver iterations stays within a few
+TRAINING_PHYSICS = {"physics_dt": 0.0025, "iterations": 4, "ls_iterations": 4}
+"""Physics settings for training: Euler at 400 Hz with 4 solver iterations stays within a few
 millimetres of the 2 kHz reference (docs/RESULTS.md, timestep study); sim-to-sim validation runs
 at 2 kHz."""
 
