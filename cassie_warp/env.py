@@ -12,19 +12,16 @@ import torch
 import warp as wp
 from tensordict import TensorDict
 
-from cassie_warp import robot
+from cassie_warp import params, robot
 from cassie_warp.config import REWARD_TERMS, EnvCfg
 from cassie_warp.graph import GraphRunner
 from cassie_warp.kernels import actions as action_kernels
 from cassie_warp.kernels import commands, events, observations, rewards
-from cassie_warp.kernels.clock import vonmises_cdf_gain
 from cassie_warp.sim import CassieSim
 from cassie_warp.state import STAT_EPISODES, STAT_FALLS, STAT_NONFINITE, STAT_TOUCHDOWNS, EnvBuffers
 
 from rsl_rl.env import VecEnv
 
-_COMMAND_MODES = {"train": 0, "constant": 1, "sequence": 2, "random_increment": 3}
-_GAMMA_MODES = {"sampled": 0, "fixed": 1, "linear": 2, "heuristic": 3, "external": 4}
 # Decay of the running step-error and fall-rate estimates reported every step in extras["log"].
 _LOG_DECAY = 0.98
 
@@ -64,53 +61,11 @@ class CassieFootstepEnv(VecEnv):
 
     # ------------------------------------------------------------------ set-up
     def _make_params(self) -> None:
-        c, r, t, o = self.cfg.commands, self.cfg.rewards, self.cfg.termination, self.cfg.observations
-        kappa_gain = vonmises_cdf_gain(self.cfg.clock.kappa)
-        cp = commands.CommandParams()
-        cp.mode, cp.gamma_mode = _COMMAND_MODES[c.mode], _GAMMA_MODES[c.gamma_mode]
-        cp.resample_prob = c.resample_prob
-        cp.length_lo, cp.length_hi = c.step_length
-        cp.angle_lo, cp.angle_hi = c.step_angle
-        cp.ratio_lo, cp.ratio_hi = c.swing_ratio
-        cp.gamma_lo, cp.gamma_hi = c.gamma
-        cp.turn_lo, cp.turn_hi = c.turn_rate
-        cp.fixed_gamma, cp.fixed_ratio = c.fixed_gamma, c.fixed_swing_ratio
-        cp.increment_length, cp.increment_angle = c.increment_length, c.increment_angle
-        cp.min_increment, cp.avg_weight = c.min_increment, c.heuristic_avg_weight
-        cp.cycle_steps, cp.policy_dt = self.cfg.clock.cycle_steps, self.cfg.sim.policy_dt
-        self.command_params = cp
-
-        rp = rewards.RewardParams()
-        rp.weights = rewards.vec10(*[getattr(r, name) for name in REWARD_TERMS])
-        rp.force_scale, rp.speed_scale = r.force_scale, r.speed_scale
-        rp.step_error_scale, rp.progress_gain = r.step_error_scale, r.progress_gain
-        rp.small_step, rp.kappa_gain = c.small_step, kappa_gain
-        rp.substeps, rp.policy_dt = float(self.sim.substeps), self.cfg.sim.policy_dt
-        rp.min_height, rp.max_tilt, rp.episode_steps = t.min_pelvis_height, t.max_tilt, t.episode_steps
-        self.reward_params = rp
-
-        op = observations.ObsParams()
-        op.noise = int(o.noise)
-        op.ang_vel_noise, op.quat_noise = o.ang_vel_noise, o.quat_noise
-        op.joint_pos_noise, op.joint_vel_noise = o.joint_pos_noise, o.joint_vel_noise
-        op.kappa_gain, op.force_scale, op.substeps = kappa_gain, r.force_scale, float(self.sim.substeps)
-        self.obs_params = op
-
-        d = self.cfg.randomization
-        ep = events.ResetParams()
-        ep.randomize = int(d.enabled)
-        ep.mass_lo, ep.mass_hi = d.mass_scale
-        ep.damping_lo, ep.damping_hi = d.damping_scale
-        ep.friction_lo, ep.friction_hi = d.friction_scale
-        ep.com_lo, ep.com_hi = d.pelvis_com_offset
-        dt = self.cfg.sim.physics_dt
-        ep.delay_lo, ep.delay_hi = (int(round(t / dt)) for t in d.torque_delay)
-        ep.nominal_delay = int(round(0.5 * (d.torque_delay[0] + d.torque_delay[1]) / dt))
-        ep.joint_noise, ep.pelvis_vel_noise = d.init_joint_noise, d.init_pelvis_vel
-        ep.pelvis_body = self._mj_body_id(robot.PELVIS_BODY)
-        # On a test stand the pelvis pose is the weld's, so the start keeps it.
-        ep.free_base = int(not self.cfg.sim.test_stand)
-        self.reset_params = ep
+        substeps = self.sim.substeps
+        self.command_params = params.command_params(self.cfg)
+        self.reward_params = params.reward_params(self.cfg, substeps)
+        self.obs_params = params.observation_params(self.cfg, substeps)
+        self.reset_params = params.reset_params(self.cfg, self._mj_body_id(robot.PELVIS_BODY))
 
     def _mj_body_id(self, name: str) -> int:
         mjm = self.sim.solver.mj_model

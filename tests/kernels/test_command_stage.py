@@ -5,26 +5,9 @@ import pytest
 import warp as wp
 
 from cassie_warp.config import EnvCfg
-from cassie_warp.env import _COMMAND_MODES, _GAMMA_MODES
 from cassie_warp.kernels import commands
+from cassie_warp.params import command_params as make_params
 from cassie_warp.state import EnvBuffers
-
-
-def make_params(cfg: EnvCfg) -> commands.CommandParams:
-    c = cfg.commands
-    p = commands.CommandParams()
-    p.mode, p.gamma_mode = _COMMAND_MODES[c.mode], _GAMMA_MODES[c.gamma_mode]
-    p.resample_prob = c.resample_prob
-    p.length_lo, p.length_hi = c.step_length
-    p.angle_lo, p.angle_hi = c.step_angle
-    p.ratio_lo, p.ratio_hi = c.swing_ratio
-    p.gamma_lo, p.gamma_hi = c.gamma
-    p.turn_lo, p.turn_hi = c.turn_rate
-    p.fixed_gamma, p.fixed_ratio = c.fixed_gamma, c.fixed_swing_ratio
-    p.increment_length, p.increment_angle = c.increment_length, c.increment_angle
-    p.min_increment, p.avg_weight = c.min_increment, c.heuristic_avg_weight
-    p.cycle_steps, p.policy_dt = cfg.clock.cycle_steps, cfg.sim.policy_dt
-    return p
 
 
 def run_stage(p, b: EnvBuffers, foot_pos: wp.array, step: int):
