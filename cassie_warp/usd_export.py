@@ -1,12 +1,13 @@
 """USD stages of Cassie clips: every world's bodies with their primitive geometry, animated by time
 samples, the ground, and each footstep target and touchdown as a marker coloured by its step error.
 
-Stage layout (``www`` = zero-padded world index; a world's layout offset sits on its Xform, so
-everything below it, markers included, moves with it):
+Stage layout (``www`` = zero-padded world index). A world's layout (its slot in the row, and a turn
+that points its initial heading along +x) sits on its Xform alone, so everything below it, markers
+included, is in the simulator's own frame of that world:
 
   /World                     default prim; up axis Z, metres, timeCodesPerSecond = fps
     Ground                   grey quad at z = 0 under all worlds
-    world_www                Xform translated by the world's layout offset
+    world_www                Xform: translate to the world's slot, rotateZ; cassie:initialHeading
       Robot/<body>           Xform: translate + orient of the body in its world, one sample a frame
         <shape>              Sphere / Capsule / Cube / Cylinder at the shape's pose in the body
       Footsteps/<foot>_kkk   the k-th target of that foot; ``cassie:*`` attributes hold its numbers
@@ -78,6 +79,7 @@ class Rollout:
     frame_steps: np.ndarray  # (F,) policy step of each frame
     body_q: np.ndarray  # (F, N, B, 7) body position + quaternion (xyzw), in each world's own frame
     footsteps: list[Footstep] = field(default_factory=list)
+    headings: np.ndarray | None = None  # (N,) each world's reference heading at the start [rad]
 
     @property
     def num_frames(self) -> int:
@@ -118,6 +120,7 @@ def record_rollout(env, steps: int, policy=None, stride: int = 1, on_step=None) 
     obs = env.get_observations()
     frames, frame_steps = [env.sim.body_q.numpy().copy()], [0]
     first = env.buf.target.numpy()
+    headings = env.buf.heading.numpy().copy()
     pending = {(w, f): Footstep(w, f, 0, first[w, f].copy(), 0) for w in range(n) for f in range(2)}
     closed = []
     zeros = torch.zeros(n, env.num_actions, device=env.device)
@@ -144,7 +147,7 @@ def record_rollout(env, steps: int, policy=None, stride: int = 1, on_step=None) 
             frames.append(env.sim.body_q.numpy().copy())
             frame_steps.append(step)
     footsteps = sorted(closed + list(pending.values()), key=lambda s: (s.world, s.foot, s.index))
-    return Rollout(env.cfg.sim.policy_dt, np.array(frame_steps), np.stack(frames), footsteps)
+    return Rollout(env.cfg.sim.policy_dt, np.array(frame_steps), np.stack(frames), footsteps, headings)
 
 
 def static_rollout(body_q: np.ndarray, policy_dt: float = 0.025) -> Rollout:
@@ -180,20 +183,24 @@ def _template(model: newton.Model):
     return names, shapes
 
 
+def _vec(values) -> tuple[float, ...]:
+    return tuple(float(v) for v in values)
+
+
 def _prim_name(label: str) -> str:
     return Tf.MakeValidIdentifier(label.rsplit("/", 1)[-1])
 
 
 def _set_pose(xf: UsdGeom.Xformable, pos, quat_xyzw, scale=None) -> None:
-    xf.AddTranslateOp().Set(Gf.Vec3d(*(float(v) for v in pos)))
-    q = [float(v) for v in quat_xyzw]
+    xf.AddTranslateOp().Set(Gf.Vec3d(*_vec(pos)))
+    q = _vec(quat_xyzw)
     xf.AddOrientOp().Set(Gf.Quatf(q[3], q[0], q[1], q[2]))
     if scale is not None:
-        xf.AddScaleOp().Set(Gf.Vec3f(*(float(v) for v in scale)))
+        xf.AddScaleOp().Set(Gf.Vec3f(*_vec(scale)))
 
 
 def _color(gprim: UsdGeom.Gprim, color, opacity: float = 1.0) -> None:
-    gprim.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*(float(c) for c in color))]))
+    gprim.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*_vec(color))]))
     if opacity < 1.0:
         gprim.CreateDisplayOpacityAttr(Vt.FloatArray([opacity]))
 
@@ -251,12 +258,16 @@ def write_stage(
     model: newton.Model,
     rollout: Rollout,
     fps: float = 40.0,
-    spacing=(0.0, 2.0, 0.0),
+    spacing=(0.0, 2.5, 0.0),
+    align_headings: bool = True,
     style: MarkerStyle = MarkerStyle(),
     metadata: dict | None = None,
 ) -> Path:
     """Write ``rollout`` as a stage (.usda text, .usd/.usdc binary). A one-frame rollout gives a
-    static stage: default values only, no time samples."""
+    static stage: default values only, no time samples.
+
+    World w sits at ``w * spacing``; with ``align_headings`` it is also turned about its origin so
+    that its initial reference heading points along +x (worlds start at random headings)."""
     path = Path(path)
     n = rollout.num_worlds
     if n > model.world_count:
@@ -264,6 +275,9 @@ def write_stage(
     static = rollout.num_frames == 1
     codes = time_codes(rollout.frame_steps, rollout.policy_dt, fps)
     offsets = world_offsets(n, spacing)
+    turns = -rollout.headings if align_headings and rollout.headings is not None else np.zeros(n)
+    # Built in memory and exported: Usd.Stage.CreateNew refuses a path whose layer is already open in
+    # this process (a second export to the same file).
     stage = Usd.Stage.CreateInMemory()
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
@@ -299,6 +313,11 @@ def write_stage(
     for w in range(n):
         world = UsdGeom.Xform.Define(stage, f"/World/world_{w:03d}")
         world.AddTranslateOp().Set(Gf.Vec3d(*offsets[w]))
+        if turns[w] != 0.0:
+            world.AddRotateZOp().Set(math.degrees(float(turns[w])))
+        if rollout.headings is not None:
+            heading = world.GetPrim().CreateAttribute("cassie:initialHeading", Sdf.ValueTypeNames.Double)
+            heading.Set(float(rollout.headings[w]))
         UsdGeom.Scope.Define(stage, f"/World/world_{w:03d}/Robot")
         for name in names:
             xf = UsdGeom.Xform.Define(stage, f"/World/world_{w:03d}/Robot/{name}")
@@ -306,7 +325,7 @@ def write_stage(
             xf.AddTranslateOp()
             xf.AddOrientOp()
             body_paths.append(xf.GetPath())
-    # Sdf-level samples in one change block: per-attribute Usd calls cost ~100x more per sample.
+    # Sdf-level samples in one change block: a third of the time of per-sample Usd attribute sets.
     q = rollout.body_q[:, :n].reshape(rollout.num_frames, -1, 7).astype(np.float64)
     with Sdf.ChangeBlock():
         for i, p in enumerate(body_paths):
@@ -321,7 +340,7 @@ def write_stage(
                     layer.SetTimeSample(o_attr.path, float(codes[f]), rot)
 
     _write_footsteps(stage, rollout, fps, style)
-    _write_ground(stage, rollout, offsets)
+    _write_ground(stage, rollout, offsets, turns)
     layer.Export(str(path))
     return path
 
@@ -330,40 +349,45 @@ def _write_footsteps(stage: Usd.Stage, rollout: Rollout, fps: float, style: Mark
     def code(step):
         return None if step is None else float(time_codes(step, rollout.policy_dt, fps))
 
+    for w in sorted({fs.world for fs in rollout.footsteps}):
+        UsdGeom.Scope.Define(stage, f"/World/world_{w:03d}/Footsteps")
     for fs in rollout.footsteps:
         base = f"/World/world_{fs.world:03d}/Footsteps/{robot.SIDES[fs.foot]}_{fs.index:03d}"
-        step = UsdGeom.Xform.Define(stage, base)
-        prim = step.GetPrim()
-        prim.CreateAttribute("cassie:target", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(*(float(v) for v in fs.target)))
+        prim = UsdGeom.Xform.Define(stage, base).GetPrim()
+        prim.CreateAttribute("cassie:target", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(*_vec(fs.target)))
         prim.CreateAttribute("cassie:issuedTime", Sdf.ValueTypeNames.Double).Set(fs.issued * rollout.policy_dt)
         pending = _disc(stage, f"{base}/target", fs.target, style, NEUTRAL_COLOR)
         end = fs.touchdown_step if fs.touchdown_step is not None else fs.abandoned
         _visible_between(pending, code(fs.issued), code(end))
         if fs.touchdown_step is None:
             continue
-        t = fs.touchdown_step * rollout.policy_dt
-        prim.CreateAttribute("cassie:touchdownTime", Sdf.ValueTypeNames.Double).Set(t)
+        t_down = fs.touchdown_step * rollout.policy_dt
+        prim.CreateAttribute("cassie:touchdownTime", Sdf.ValueTypeNames.Double).Set(t_down)
         prim.CreateAttribute("cassie:stepError", Sdf.ValueTypeNames.Float).Set(fs.step_error)
-        prim.CreateAttribute("cassie:touchdownPosition", Sdf.ValueTypeNames.Float3).Set(Gf.Vec3f(*(float(v) for v in fs.touchdown_pos)))
+        pos = Gf.Vec3f(*_vec(fs.touchdown_pos))
+        prim.CreateAttribute("cassie:touchdownPosition", Sdf.ValueTypeNames.Float3).Set(pos)
         color = error_color(fs.step_error, style)
         _visible_between(_disc(stage, f"{base}/target_reached", fs.target, style, color), code(fs.touchdown_step))
         ball = UsdGeom.Sphere.Define(stage, f"{base}/touchdown")
         ball.CreateRadiusAttr(style.touchdown_radius)
-        ball.AddTranslateOp().Set(Gf.Vec3d(*(float(v) for v in fs.touchdown_pos)))
+        ball.AddTranslateOp().Set(Gf.Vec3d(pos))
         ball.CreateExtentAttr(UsdGeom.Boundable.ComputeExtentFromPlugins(ball, Usd.TimeCode.Default()))
         _color(ball, color)
         _visible_between(ball, code(fs.touchdown_step))
 
 
-def _write_ground(stage: Usd.Stage, rollout: Rollout, offsets: np.ndarray) -> None:
-    xy = (rollout.body_q[:, :, :, :2] + offsets[None, :, None, :2]).reshape(-1, 2)
-    targets = [fs.target + offsets[fs.world, :2] for fs in rollout.footsteps]
-    xy = np.concatenate([xy, np.reshape(targets, (-1, 2))])
+def _write_ground(stage: Usd.Stage, rollout: Rollout, offsets: np.ndarray, turns: np.ndarray) -> None:
+    """A quad 1 m beyond every body position and target of the clip, in stage coordinates."""
+    c, s = np.cos(turns), np.sin(turns)
+    rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (N, 2, 2)
+    xy = [np.einsum("nij,fnbj->fnbi", rot, rollout.body_q[..., :2]) + offsets[None, :, None, :2]]
+    xy += [rot[fs.world] @ fs.target + offsets[fs.world, :2] for fs in rollout.footsteps]
+    xy = np.concatenate([np.reshape(v, (-1, 2)) for v in xy])
     xy = xy[np.all(np.isfinite(xy), axis=1)]
     lo, hi = xy.min(axis=0) - 1.0, xy.max(axis=0) + 1.0
     ground = UsdGeom.Mesh.Define(stage, "/World/Ground")
-    points = [Gf.Vec3f(float(x), float(y), 0.0) for x, y in ((lo[0], lo[1]), (hi[0], lo[1]), (hi[0], hi[1]), (lo[0], hi[1]))]
-    ground.CreatePointsAttr(Vt.Vec3fArray(points))
+    corners = ((lo[0], lo[1]), (hi[0], lo[1]), (hi[0], hi[1]), (lo[0], hi[1]))
+    ground.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(float(x), float(y), 0.0) for x, y in corners]))
     ground.CreateFaceVertexCountsAttr(Vt.IntArray([4]))
     ground.CreateFaceVertexIndicesAttr(Vt.IntArray([0, 1, 2, 3]))
     ground.CreateNormalsAttr(Vt.Vec3fArray([Gf.Vec3f(0, 0, 1)] * 4))
