@@ -222,6 +222,7 @@ class CassieFootstepEnv(VecEnv):
                 b.target,
                 b.td_count,
                 b.touchdown,
+                b.touchdown_pos,
                 b.step_error,
                 b.stats,
                 b.step_error_sum,
@@ -332,7 +333,8 @@ class CassieFootstepEnv(VecEnv):
         self.buf.command_length_max.fill_(float(length))
 
     def set_constant_commands(self, commands: np.ndarray) -> None:
-        """Per-world (L, theta) of the constant mode (and the first command of every driven mode)."""
+        """Per-world (L, theta) of the constant mode (and the first command of every driven mode);
+        it takes effect at each world's next reset (call ``reset()`` to start over now)."""
         self.buf.constant_cmd.assign(np.asarray(commands, dtype=np.float32).reshape(self.num_envs, 2))
 
     def set_sequence_commands(self, table: np.ndarray) -> None:

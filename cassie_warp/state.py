@@ -29,6 +29,7 @@ class EnvBuffers:
     cmd_average: wp.array  # (N,) vec2 moving average of commands (heuristic gamma)
     target: wp.array  # (N, 2) vec2 world ground-plane target of each foot's next touchdown [m]
     touchdown: wp.array  # (N, 2) int, 1 where a foot touched down (by the clock) this step
+    touchdown_pos: wp.array  # (N, 2) vec2 ground-plane foot position at its latest touchdown [m]
     step_error: wp.array  # (N, 2) step error at this step's touchdown [m], else 0
     td_count: wp.array  # (N, 2) int touchdowns per foot this episode
     # External command inputs (evaluation)
@@ -62,7 +63,7 @@ class EnvBuffers:
     @classmethod
     def allocate(cls, n: int, num_terms: int) -> EnvBuffers:
         vec2 = {"pending_cmd", "last_cmd", "cmd_average", "constant_cmd"}
-        vec2_pair = {"foot_cmd", "target"}
+        vec2_pair = {"foot_cmd", "target", "touchdown_pos"}
         vec3 = {"prev_pelvis_pos", "prev_pelvis_vel"}
         ints = {"episode_step", "nonfinite"}
         int_pair = {"touchdown", "td_count"}

@@ -153,6 +153,7 @@ def clock_and_commands(
     td_count: wp.array2d[int],
     # Out:
     touchdown_out: wp.array2d[int],
+    touchdown_pos_out: wp.array2d[wp.vec2],
     step_error_out: wp.array2d[float],
     stats_out: wp.array[int],
     step_error_sum_out: wp.array[float],
@@ -172,6 +173,7 @@ def clock_and_commands(
         xy = wp.vec2(foot_pos_in[w, foot][0], foot_pos_in[w, foot][1])
         error = wp.length(xy - target[w, foot])
         touchdown_out[w, foot] = 1
+        touchdown_pos_out[w, foot] = xy
         step_error_out[w, foot] = error
         wp.atomic_add(stats_out, 3, 1)
         wp.atomic_add(step_error_sum_out, 0, error)

@@ -117,11 +117,12 @@ class Manifest:
         return False
 
     def add(self, index: int, arrays: dict[str, np.ndarray], seconds: float) -> None:
-        valid = np.isfinite(arrays["error"])
+        # A sample is a branch run to its end: a measured touchdown or a fall.
+        samples = np.isfinite(arrays["error"]) | arrays["fell"]
         self.shards[str(index)] = {
             "file": shard_name(index),
             "states": int(len(arrays["state_id"])),
-            "samples": int(valid.sum()),
+            "samples": int(samples.sum()),
             "fell": int(arrays["fell"].sum()),
             "seconds": seconds,
         }

@@ -18,7 +18,7 @@ def run_stage(p, b: EnvBuffers, foot_pos: wp.array, step: int):
         inputs=[p, 7, b.step_counter, b.command_length_max, foot_pos, b.constant_cmd, b.sequence_cmd, b.external_gamma],
         outputs=[
             b.phase, b.gamma, b.swing_ratio, b.heading, b.turn_rate, b.pending_cmd, b.foot_cmd, b.last_cmd,
-            b.cmd_average, b.target, b.td_count, b.touchdown, b.step_error, b.stats, b.step_error_sum,
+            b.cmd_average, b.target, b.td_count, b.touchdown, b.touchdown_pos, b.step_error, b.stats, b.step_error_sum,
         ],
     )  # fmt: skip
 
@@ -75,6 +75,7 @@ def test_touchdown_sets_target_from_stance_foot_plus_command():
     )
     assert np.allclose(b.target.numpy()[:, 0], expected, atol=1e-5)
     assert np.allclose(b.target.numpy()[:, 1], old_target[:, 1])  # the other foot keeps its target
+    assert np.allclose(b.touchdown_pos.numpy()[:, 0], feet[:, 0, :2])
     err = np.linalg.norm(feet[:, 0, :2] - old_target[:, 0], axis=1)
     assert np.allclose(b.step_error.numpy()[:, 0], err, atol=1e-5)
     assert np.allclose(b.last_cmd.numpy(), pending)

@@ -1,0 +1,174 @@
+"""``report.md``: every experiment's numbers as Markdown tables (ready to paste into
+docs/RESULTS.md), its plot, and where its raw data is, built from the JSON files in a folder."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from cassie_warp.evaluation.protocol import PAPER_RANDOM, RANDOM_RANGES, TOUCHDOWN_MEASUREMENT
+
+ORDER = ("sweep", "random", "constant", "sequence", "maneuvers", "push", "terrain")
+
+
+def pm(stats_or_pair, digits: int = 2) -> str:
+    """'mean ± std' of a summary_stats dict or a (mean, std) pair; '–' when missing."""
+    if stats_or_pair is None:
+        return "–"
+    if isinstance(stats_or_pair, dict):
+        m, s = stats_or_pair.get("mean"), stats_or_pair.get("std")
+    else:
+        m, s = stats_or_pair
+    if m is None:
+        return "–"
+    return f"{m:.{digits}f} ± {s:.{digits}f}"
+
+
+def pct(x) -> str:
+    return "–" if x is None else f"{100 * x:.0f} %"
+
+
+def _table(header: list[str], rows: list[list]) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return out
+
+
+def _files(name: str, data: dict) -> list[str]:
+    lines = []
+    if data.get("plot"):
+        lines += [f"![{name}]({data['plot']})", ""]
+    m = data["meta"]
+    lines += [f"Raw data: [`{name}.json`]({name}.json) ({m['wall_s']:.0f} s on {m.get('gpu') or m['device']}).", ""]
+    return lines
+
+
+def sweep_section(d: dict) -> list[str]:
+    s, c = d["summary"], d["config"]
+    lines = ["## Constant commands (step-error map)", ""]
+    lines += _table(
+        ["grid", "cells", "share of cells < 0.1 m", "share < 0.1 m of cells that kept walking", "mean of cell means [m]", "cells that fell"],
+        [[f"X {c['x_min']}–{c['x_max']} m, Y ±{c['y_max']} m, {c['spacing']} m", s["cells"], pct(s["share_below_0.1m"]),
+          pct(s["share_below_0.1m_of_complete"]), "–" if s["mean_of_cell_means"] is None else f"{s['mean_of_cell_means']:.3f}",
+          s["cells_fell"]]],
+    )  # fmt: skip
+    lines += ["", d["skipped"], "Paper: the majority of cells below 0.1 m.", ""]
+    return lines + _files("sweep", d)
+
+
+def random_section(d: dict) -> list[str]:
+    table, c = d["summary"]["table"], d["config"]
+    labels = [label for label, _, _ in RANDOM_RANGES]
+    lines = ["## Random commands (U_next = U_prev + ΔU)", ""]
+    rows = []
+    for mode in c["gamma_modes"]:
+        cells = table.get(mode, {})
+        rows.append([f"{mode.capitalize()} (ours)"] + [pm(cells.get(label)) for label in labels])
+        if mode in PAPER_RANDOM:
+            rows.append([f"{mode.capitalize()} (paper)"] + [pm(p) for p in PAPER_RANDOM[mode]])
+    lines += _table(["γ \\ ΔU [m]"] + labels, rows)
+    lines += ["", f"Step error mean ± std [m], pooled over {c['worlds']} worlds × {c['footsteps']} footsteps per test "
+              f"(|ΔU| < {c['min_increment']} m redrawn). {d['skipped']}", ""]  # fmt: skip
+    return lines + _files("random", d)
+
+
+def constant_section(d: dict) -> list[str]:
+    rows = d["summary"]["rows"]
+    lines = ["## Constant step length (hardware-style)", ""]
+    lines += _table(
+        ["target [m]"] + [f"{r['target']}" for r in rows],
+        [["measured, simulation [m]"] + [pm(r["measured"]) for r in rows],
+         ["measured, paper hardware [m]"] + [pm(r["paper_hardware"]) for r in rows],
+         ["step error, simulation [m]"] + [pm(r["error"]) for r in rows],
+         ["falls"] + [r["falls"] for r in rows]],
+    )  # fmt: skip
+    c = d["config"]
+    lines += ["", f"Same-side step length over {c['steps']} touchdowns × {c['repeats']} worlds per target. {d['skipped']}", ""]
+    return lines + _files("constant", d)
+
+
+def sequence_section(d: dict) -> list[str]:
+    s = d["summary"]
+    lines = ["## Varying sequence", ""]
+    lines += _table(
+        ["step", "foot", "commanded [m]", "measured [m]", "step error [m]"],
+        [[r["step"], r["foot"], r["commanded"], pm(r["measured"]), pm(r["error"])] for r in s["rows"]],
+    )
+    t = s["travel"]
+    lines += ["", "Total travel of each foot over the sequence: "
+              + "; ".join(f"{k} commanded {v['commanded']:.1f} m, measured {pm(v['measured'])} m" for k, v in t.items())
+              + f". Stepping in place: error {pm(s['in_place_before'])} m before, {pm(s['in_place_after'])} m after. "
+              f"Falls: {s['falls']}.", ""]  # fmt: skip
+    return lines + _files("sequence", d)
+
+
+def maneuvers_section(d: dict) -> list[str]:
+    s = d["summary"]
+    lines = ["## One- and two-step maneuvers", ""]
+    rows = []
+    for r in s["rows"]:
+        errors = ", ".join("–" if e is None else f"{e:.2f}" for e in r["errors"])
+        rows.append([f"{r['direction_deg']:.0f}°", r["steps"], errors, pm(r["in_place_after"]), "yes" if r["fell"] else "no"])
+    lines += _table(["direction", "steps", "step errors [m]", "in place after [m]", "fell"], rows)
+    lines += ["", f"Commanded step {d['config']['length']} m (0° straight ahead, 90° to the left). "
+              f"First step error over all trials: {pm(s['first_step_error'])} m; falls {s['falls']} of {s['trials']}.", ""]  # fmt: skip
+    return lines + _files("maneuvers", d)
+
+
+def push_section(d: dict) -> list[str]:
+    s, c = d["summary"], d["config"]
+    walks = c["walk_lengths"]
+    header = ["Δv [m/s]", "impulse [N·s]"] + ["in place" if w == 0 else f"walking {w} m" for w in walks]
+    rows = []
+    for v in c["speeds"]:
+        mine = {r["walk_length"]: r for r in s["rows"] if r["speed"] == v}
+        rows.append([v, f"{v * s['robot_mass_kg']:.0f}"] + [pct(mine[w]["survival"]) if w in mine else "–" for w in walks])
+    lines = ["## Push recovery (survival rate)", ""] + _table(header, rows)
+    lines += ["", f"Horizontal pelvis velocity change in {c['directions']} directions × {c['phases']} gait phases, after "
+              f"{c['lead_in']} cycles; survived = no fall within {c['observe_s']} s. Robot mass {s['robot_mass_kg']:.1f} kg.", ""]  # fmt: skip
+    return lines + _files("push", d)
+
+
+def terrain_section(d: dict) -> list[str]:
+    s, c = d["summary"], d["config"]
+    lines = ["## Uneven ground", ""]
+    lines += _table(
+        ["largest tile height [m]", "worlds", "survival", "step error [m]", "touchdowns on raised tiles"],
+        [[r["max_height"], r["worlds"], pct(r["survival"]), pm(r["error"]), pct(r["on_raised_tiles"])] for r in s["rows"]],
+    )
+    lines += ["", f"{c['tile_size']} m tiles, heights uniform in [0, largest]; commanded {c['walk_length']} m steps "
+              f"straight ahead; {d['skipped']}", ""]  # fmt: skip
+    return lines + _files("terrain", d)
+
+
+SECTIONS = {"sweep": sweep_section, "random": random_section, "constant": constant_section, "sequence": sequence_section,
+            "maneuvers": maneuvers_section, "push": push_section, "terrain": terrain_section}  # fmt: skip
+
+
+def write_report(out_dir: str | Path) -> Path:
+    out_dir = Path(out_dir)
+    results = {n: json.loads((out_dir / f"{n}.json").read_text()) for n in ORDER if (out_dir / f"{n}.json").is_file()}
+    if not results:
+        raise FileNotFoundError(f"no experiment results in {out_dir}")
+    m = next(iter(results.values()))["meta"]
+    lines = [f"# Evaluation: {m['policy']['name']}", ""]
+    lines += [
+        f"- Policy: `{m['policy']['path']}`, sha256 `{m['policy']['sha256']}`",
+        f"- Device: {m['device']}" + (f" ({m['gpu']})" if m.get("gpu") else f" ({m['cpu']})"),
+        f"- Physics: {m['physics']}: dt {m['physics_settings']['physics_dt']} s, {m['physics_settings']['substeps']} "
+        f"substeps per policy step, {m['physics_settings']['integrator']}, {m['physics_settings']['iterations']} solver / "
+        f"{m['physics_settings']['ls_iterations']} line-search iterations",
+        f"- Observation noise: {'on' if m['observation_noise'] else 'off'}; dynamics randomization: "
+        f"{'on' if m['dynamics_randomization'] else 'off'}; seed {m['settings']['seed']}; commit {m.get('git_commit') or 'unknown'}",
+        "- Gait: swing ratio 0.45 and γ = 1 except where the random-command test varies γ.",
+        "",
+        TOUCHDOWN_MEASUREMENT,
+        "",
+    ]  # fmt: skip
+    for name, data in results.items():
+        if data["meta"]["policy"]["sha256"] != m["policy"]["sha256"]:
+            lines += [f"> `{name}.json` was made with another policy file (sha256 {data['meta']['policy']['sha256']}).", ""]
+        lines += SECTIONS[name](data)
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines))
+    return path

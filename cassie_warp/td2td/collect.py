@@ -1,0 +1,370 @@
+"""TD2TD data collection: walkers reach their k-th touchdown, then branch into the command grid.
+
+Phase A (walkers): every world resets into a random state and walks with a random constant
+command (and its own step frequency and swing ratio) until its ``switch_touchdown``-th touchdown
+of either foot. At that step the world is saved whole (``WorldStore``); worlds get there at
+different steps and each is saved when it does. A walker that falls starts over.
+
+Phase B (branches): ``states_per_batch`` saved walkers x the grid's cells fill the environment.
+Every world is restored from its walker's snapshot, identical to it, and the grid command then
+replaces the command issued at that touchdown. Each branch runs until the same foot's next clock
+touchdown; the step error there is the cell's label. The other foot's touchdown in between issues
+the grid command too (the environment runs in constant-command mode), so the command the robot
+walks with is the new one throughout, as when a planner switches commands.
+
+Walkers of one round serve many batches: a round's walkers fill ``num_cells`` shards of
+``states_per_batch`` states each. Shard s belongs to round s // num_cells. A round's random draws
+depend only on the seed and the round, so a resumed collection redoes a round's walk and picks up
+at its first unfinished shard.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from cassie_warp.config import EnvCfg, footstep_env_cfg
+from cassie_warp.td2td.branching import WorldStore, refresh_observations, switch_commands
+from cassie_warp.td2td.dataset import Manifest, shard_name, write_shard
+from cassie_warp.td2td.grid import GridSpec, rotate
+
+# Step counter a round's environment random streams start from; rounds never overlap.
+_ROUND_COUNTER = 100_000
+
+
+def _play_env_cfg() -> EnvCfg:
+    return footstep_env_cfg(play=True)
+
+
+@dataclass
+class CollectCfg:
+    policy: Path
+    """The walking policy (training checkpoint, TorchScript or ONNX export)."""
+    out: Path = Path("runs/td2td/data")
+    """Collection folder: shards and manifest.json; an existing one is resumed."""
+    num_states: int = 1000
+    """Reset states to collect (paper: 10^4); raising it later extends a collection."""
+    states_per_batch: int = 8
+    """Reset states branched at once: the environment has states_per_batch x cells worlds."""
+    grid: GridSpec = field(default_factory=GridSpec)
+    """The command grid (rows x, columns y; see cassie_warp.td2td.grid)."""
+    cells: tuple[int, ...] | None = None
+    """Branch only these flat cell indices (the others stay NaN); default every cell."""
+    switch_touchdown: int = 5
+    """Switch the command at this touchdown (of either foot) after the reset."""
+    walker_length: tuple[float, float] = (0.0, 0.8)
+    """Range of the walkers' random command length L [m]."""
+    walker_angle: tuple[float, float] = (-math.pi, math.pi)
+    """Range of the walkers' random command direction theta [rad]."""
+    walker_gamma: tuple[float, float] = (1.0, 1.0)
+    """Range of the walkers' step frequency gamma, kept through the branch (the policy does not
+    observe it, so by default it stays at the nominal 1)."""
+    walker_swing_ratio: tuple[float, float] = (0.45, 0.45)
+    """Range of the walkers' swing ratio (observed; nominal 0.45 by default)."""
+    max_walk_steps: int = 240
+    """Policy steps a round's walkers get to reach the switching touchdown."""
+    seed: int = 0
+    """Seed of the walkers' draws (commands, clocks, reset noise)."""
+    device: str | None = None
+    """cuda:0 or cpu (default: cuda:0 when present)."""
+    max_minutes: float | None = None
+    """Stop after the shard that passes this wall-clock budget (resume later)."""
+    max_new_shards: int | None = None
+    """Stop after writing this many shards in this invocation."""
+    quiet: bool = False
+    """No progress line."""
+    env: EnvCfg = field(default_factory=_play_env_cfg)
+    """Environment configuration; collection forces constant commands, external gamma and
+    noise-free observations. Default: the training physics, no dynamics randomization."""
+
+
+# Fields that steer one invocation only; changing them never invalidates finished shards.
+_RUN_FIELDS = ("policy", "out", "num_states", "device", "max_minutes", "max_new_shards", "quiet")
+
+
+def collection_config(cfg: CollectCfg, policy_sha256: str) -> dict:
+    d = {k: v for k, v in asdict(cfg).items() if k not in _RUN_FIELDS}
+    d["grid"] = cfg.grid.to_dict()
+    d["policy_sha256"] = policy_sha256
+    return json.loads(json.dumps(d, default=str))
+
+
+def active_cells(cfg: CollectCfg) -> np.ndarray:
+    cells = np.arange(cfg.grid.num_cells) if cfg.cells is None else np.unique(np.asarray(cfg.cells, dtype=np.int64))
+    if len(cells) == 0 or cells.min() < 0 or cells.max() >= cfg.grid.num_cells:
+        raise ValueError(f"cells must be flat indices in [0, {cfg.grid.num_cells}), got {cfg.cells}")
+    return cells
+
+
+def prepare_env_cfg(cfg: CollectCfg, num_worlds: int) -> EnvCfg:
+    """The collection's environment settings, forced where branching needs them."""
+    env_cfg = cfg.env
+    env_cfg.num_envs = num_worlds
+    env_cfg.seed = cfg.seed
+    env_cfg.commands.mode = "constant"
+    env_cfg.commands.gamma_mode = "external"
+    # Branches of one state must see the same observation; noise would tell them apart.
+    env_cfg.observations.noise = False
+    return env_cfg
+
+
+def make_env(cfg: CollectCfg, num_worlds: int):
+    from cassie_warp.env import CassieFootstepEnv
+
+    return CassieFootstepEnv(prepare_env_cfg(cfg, num_worlds), device=cfg.device)
+
+
+class Progress:
+    """One status line: done/total, samples/s and ETA, rewritten in place on a terminal."""
+
+    def __init__(self, total: int, quiet: bool = False):
+        self.total, self.done, self.quiet = total, 0, quiet
+        self.samples, self.t0 = 0, time.time()
+        self.tty = sys.stderr.isatty()
+
+    def update(self, shards: int, samples: int) -> None:
+        self.done += shards
+        self.samples += samples
+        if self.quiet:
+            return
+        dt = max(time.time() - self.t0, 1e-9)
+        rate = self.samples / dt
+        eta = (self.total - self.done) * dt / max(self.done, 1)
+        line = (
+            f"shard {self.done}/{self.total}  {self.samples:,} samples  {rate:,.0f} samples/s  "
+            f"elapsed {dt / 60:.1f} min  ETA {eta / 60:.1f} min"
+        )
+        print(("\r" + line) if self.tty else line, end="" if self.tty else "\n", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.tty and not self.quiet:
+            print(file=sys.stderr)
+
+
+@dataclass
+class Walk:
+    """The saved walkers of one round, in world order."""
+
+    slots: np.ndarray  # walker worlds that reached the switching touchdown
+    step: np.ndarray  # (N,) policy step at which each was saved (-1: never)
+
+
+def walk(env, policy, store: WorldStore, cfg: CollectCfg, round_index: int) -> Walk:
+    """Phase A: every world walks to its switching touchdown and is saved into its own slot."""
+    import warp as wp
+
+    n, dev = env.num_envs, env.device
+    rng = np.random.default_rng([cfg.seed, round_index])
+    command = np.stack([rng.uniform(*cfg.walker_length, n), rng.uniform(*cfg.walker_angle, n)], -1)
+    env.set_constant_commands(command)
+    env.set_external_gamma(rng.uniform(*cfg.walker_gamma, n), rng.uniform(*cfg.walker_swing_ratio, n))
+    start_phase = rng.uniform(0.0, 1.0, n)
+    env.buf.step_counter.assign(np.array([round_index * _ROUND_COUNTER], dtype=np.int32))
+    env.reset()
+    # Driven command modes start every world at phase 0, which would make the k-th touchdown the
+    # same foot in every walker; a random start phase gives both feet.
+    env.buf.phase.assign(start_phase.astype(np.float32))
+    refresh_observations(env)
+    policy.reset(n)
+    td, td_count = wp.to_torch(env.buf.touchdown), wp.to_torch(env.buf.td_count)
+    saved = torch.zeros(n, dtype=torch.bool, device=dev)
+    step = torch.full((n,), -1, dtype=torch.long, device=dev)
+    obs = env.get_observations()["policy"]
+    for t in range(cfg.max_walk_steps):
+        obs, _, dones, _ = env.step(policy.act(obs))
+        obs = obs["policy"]
+        policy.reset_done(dones)
+        # A walker that fell this step was reset (its count restarts at zero), so this is the
+        # switching touchdown itself and never a stale one.
+        new = (td.sum(1) > 0) & (td_count.sum(1) == cfg.switch_touchdown) & ~saved
+        store.capture(new)
+        step = torch.where(new, t + 1, step)
+        saved |= new
+        if bool(saved.all()):
+            break
+    step_np = step.cpu().numpy()
+    return Walk(slots=np.flatnonzero(step_np >= 0), step=step_np)
+
+
+@dataclass
+class BranchResult:
+    error: np.ndarray  # (S, C) step error per active cell, NaN where fell or lost
+    fell: np.ndarray  # (S, C)
+    reached: np.ndarray  # (S, C, 2) heading-frame touchdown offset reached
+    steps: int  # policy steps the batch ran
+
+
+def branch(env, policy, store: WorldStore, slots: np.ndarray, commands: np.ndarray, max_steps: int) -> BranchResult:
+    """Phase B: worlds (state r, cell c) at r * C + c restored from slot slots[r], then switched
+    to commands[c]; run until each branch's foot touches down again."""
+    import warp as wp
+
+    n, dev = env.num_envs, env.device
+    c = len(commands)
+    s = len(slots)
+    src = np.full(n, slots[0], dtype=np.int64)
+    src[: s * c] = np.repeat(slots, c)
+    store.restore(src)
+    heading = wp.to_torch(env.buf.heading).clone()
+    td_now = wp.to_torch(env.buf.touchdown)
+    foot = td_now.argmax(1)
+    rows = torch.arange(n, device=dev)
+    td_xy = wp.to_torch(env.sim.foot_pos)[rows, foot, :2].clone()
+    # Padding worlds (a short last batch) branch too, but nothing reads them.
+    cmd = torch.as_tensor(commands[np.arange(n) % c], dtype=torch.float32)
+    switch_commands(env, foot, td_xy, cmd)
+
+    b = env.buf
+    touchdown, step_error = wp.to_torch(b.touchdown), wp.to_torch(b.step_error)
+    terminated, time_out = wp.to_torch(b.terminated), wp.to_torch(b.time_out)
+    foot_pos = wp.to_torch(env.sim.foot_pos)
+    labelled = torch.zeros(n, dtype=torch.bool, device=dev)
+    fell = torch.zeros_like(labelled)
+    lost = torch.zeros_like(labelled)
+    error = torch.full((n,), float("nan"), device=dev)
+    reached = torch.full((n, 2), float("nan"), device=dev)
+    active = torch.zeros_like(labelled)
+    active[: s * c] = True
+    obs = env.get_observations()["policy"]
+    steps = 0
+    for steps in range(1, max_steps + 1):
+        obs, _, dones, _ = env.step(policy.act(obs))
+        obs = obs["policy"]
+        policy.reset_done(dones)
+        pending = ~(labelled | fell | lost)
+        fell_now = pending & (terminated > 0)
+        lost_now = pending & ~fell_now & (time_out > 0)
+        new = pending & ~fell_now & ~lost_now & (touchdown[rows, foot] > 0)
+        error = torch.where(new, step_error[rows, foot], error)
+        reached = torch.where(new[:, None], foot_pos[rows, foot, :2] - td_xy, reached)
+        labelled |= new
+        fell |= fell_now
+        lost |= lost_now
+        if bool((labelled | fell | lost)[active].all()):
+            break
+    offset = rotate(reached.cpu().numpy(), -heading.cpu().numpy())
+    k = s * c
+    return BranchResult(
+        error=error.cpu().numpy()[:k].reshape(s, c),
+        fell=fell.cpu().numpy()[:k].reshape(s, c),
+        reached=offset[:k].reshape(s, c, 2).astype(np.float32),
+        steps=steps,
+    )
+
+
+def shard_arrays(store: WorldStore, cfg: CollectCfg, cells: np.ndarray, slots, first_id: int, result: BranchResult, walk_step) -> dict:
+    """The shard of the states saved in ``slots`` and their branch results."""
+    g = cfg.grid
+    s = len(slots)
+    heading = store.slot("buf.heading", slots).cpu().numpy()
+    qvel = store.slot("data.qvel", slots).cpu().numpy()
+    vel = np.concatenate([rotate(qvel[:, :2], -heading), qvel[:, 2:3]], -1)
+    foot = store.slot("buf.touchdown", slots).cpu().numpy().argmax(1)
+
+    def grid_of(per_cell, fill, dtype):
+        out = np.full((s, g.num_cells) + per_cell.shape[2:], fill, dtype=dtype)
+        out[:, cells] = per_cell
+        return out.reshape((s, g.nx, g.ny) + per_cell.shape[2:])
+
+    return {
+        "state_id": np.arange(first_id, first_id + s, dtype=np.int64),
+        "walker": np.asarray(slots, dtype=np.int64),
+        "obs": store.slot("buf.policy_obs", slots).cpu().numpy().astype(np.float32),
+        "critic_obs": store.slot("buf.critic_obs", slots).cpu().numpy().astype(np.float32),
+        "pelvis_vel": vel.astype(np.float32),
+        "foot": foot.astype(np.int8),
+        "walker_command": store.slot("buf.constant_cmd", slots).cpu().numpy().astype(np.float32),
+        "gamma": store.slot("buf.gamma", slots).cpu().numpy().astype(np.float32),
+        "swing_ratio": store.slot("buf.swing_ratio", slots).cpu().numpy().astype(np.float32),
+        "walk_steps": np.asarray(walk_step, dtype=np.int32)[np.asarray(slots)],
+        "error": grid_of(result.error, np.nan, np.float32),
+        "fell": grid_of(result.fell, False, bool),
+        "reached": grid_of(result.reached, np.nan, np.float32),
+    }
+
+
+def collect(cfg: CollectCfg) -> Manifest:
+    """Run (or resume) a collection; returns its manifest."""
+    from cassie_warp.policy import file_sha256, load_policy
+
+    if cfg.device is None:
+        cfg.device = "cuda:0" if torch.cuda.is_available() else "cpu"
+    if cfg.states_per_batch < 1 or cfg.num_states < 1 or cfg.switch_touchdown < 1:
+        raise SystemExit("num_states, states_per_batch and switch_touchdown must be at least 1")
+    cells = active_cells(cfg)
+    commands = cfg.grid.cell_commands()[cells]
+    r = cfg.states_per_batch
+    n = r * len(cells)
+    prepare_env_cfg(cfg, n)
+    policy_sha = file_sha256(cfg.policy)
+    config = collection_config(cfg, policy_sha)
+    info = {"grid": cfg.grid.to_dict(), "policy": {"path": str(cfg.policy), "sha256": policy_sha}}
+    manifest = Manifest.open(cfg.out, config, info)
+    total = math.ceil(cfg.num_states / r)
+    todo = [s for s in range(total) if not manifest.is_done(s)]
+    progress = Progress(total, cfg.quiet)
+    progress.done = total - len(todo)
+    if not todo:
+        progress.close()
+        return manifest
+
+    env = make_env(cfg, n)
+    policy = load_policy(cfg.policy, device=env.device)
+    store = WorldStore(env, policy)
+    per_round = len(cells)
+    # One gait cycle at the slowest clock, plus a margin for the touchdown's own step.
+    max_branch = int(math.ceil(env.cfg.clock.cycle_steps / min(cfg.walker_gamma))) + 3
+    meta = {"grid": cfg.grid.to_dict(), "cells": cells.tolist(), "collection": manifest.data["config_hash"]}
+    startup = time.time() - progress.t0
+    progress.t0 = t_start = time.time()
+    written = 0
+    device_name = torch.cuda.get_device_name(env.device) if env.device.startswith("cuda") else "cpu"
+    for round_index in sorted({s // per_round for s in todo}):
+        walked = walk(env, policy, store, cfg, round_index)
+        if len(walked.slots) < n // 2:
+            print(f"\nround {round_index}: only {len(walked.slots)} of {n} walkers reached touchdown "
+                  f"{cfg.switch_touchdown} in {cfg.max_walk_steps} steps", file=sys.stderr)
+        for s in (s for s in todo if s // per_round == round_index):
+            t0 = time.time()
+            k = s % per_round
+            slots = walked.slots[k * r : (k + 1) * r]
+            # States beyond num_states in the last shard are not collected.
+            slots = slots[: max(0, cfg.num_states - s * r)]
+            if len(slots):
+                result = branch(env, policy, store, slots, commands, max_branch)
+            else:
+                result = BranchResult(np.zeros((0, len(cells))), np.zeros((0, len(cells)), bool), np.zeros((0, len(cells), 2)), 0)
+            arrays = shard_arrays(store, cfg, cells, slots, s * r, result, walked.step)
+            write_shard(cfg.out / shard_name(s), arrays, meta)
+            manifest.add(s, arrays, seconds=time.time() - t0)
+            written += 1
+            progress.update(1, int(np.isfinite(arrays["error"]).sum() + arrays["fell"].sum()))
+            over_time = cfg.max_minutes is not None and (time.time() - t_start) / 60 > cfg.max_minutes
+            if over_time or (cfg.max_new_shards is not None and written >= cfg.max_new_shards):
+                progress.close()
+                _record_rate(manifest, progress, device_name, startup)
+                return manifest
+    progress.close()
+    _record_rate(manifest, progress, device_name, startup)
+    return manifest
+
+
+def _record_rate(manifest: Manifest, progress: Progress, device_name: str, startup: float) -> None:
+    runs = manifest.data.setdefault("runs", [])
+    seconds = time.time() - progress.t0
+    runs.append({
+        "device": device_name,
+        "startup_s": round(startup, 2),
+        "seconds": round(seconds, 2),
+        "samples": progress.samples,
+        "samples_per_s": round(progress.samples / max(seconds, 1e-9), 1),
+    })
+    manifest.data["totals"] = manifest.totals()
+    manifest.save()
