@@ -311,13 +311,20 @@ class CassieFootstepEnv(VecEnv):
         return log
 
     # ------------------------------------------------------------------ statistics
-    def read_stats(self, clear: bool = True) -> dict[str, float]:
-        """Episode counters since the last read (one host sync; call once per iteration, not per step)."""
-        stats = self.buf.stats.numpy().copy()
+    def read_stats(self, clear: bool = True, reduce_ranks: bool = False) -> dict[str, float]:
+        """Episode counters since the last read (one host sync; call once per iteration, not per step).
+
+        ``reduce_ranks`` sums the counters over the processes of a torch.distributed group.
+        """
+        stats = self.buf.stats.numpy().astype(np.float64)
         err = float(self.buf.step_error_sum.numpy()[0])
         if clear:
             self.buf.stats.zero_()
             self.buf.step_error_sum.zero_()
+        if reduce_ranks:
+            packed = torch.tensor([*stats, err], dtype=torch.float64)
+            torch.distributed.all_reduce(packed)
+            stats, err = packed[:4].numpy(), float(packed[4])
         episodes, touchdowns = int(stats[STAT_EPISODES]), int(stats[STAT_TOUCHDOWNS])
         return {
             "episodes": episodes,

@@ -216,7 +216,7 @@ class ProgressLogger(Logger):
         buffer = io.StringIO()
         with contextlib.redirect_stdout(buffer) if not self.verbose else contextlib.nullcontext():
             super().log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time, learn_time=learn_time, **kwargs)
-        stats = self.env.read_stats()
+        stats = self.env.read_stats(reduce_ranks=self.gpu_world_size > 1)
         self.curriculum.update(stats)
         rewards = list(self.rewbuffer)
         lengths = list(self.lenbuffer)
@@ -284,6 +284,23 @@ class CassieRunner(OnPolicyRunner):
             verbose=verbose,
         )
         self.logger.git_status_repos = old.git_status_repos
+
+    def _configure_multi_gpu(self) -> None:
+        """rsl-rl's multi-GPU set-up (torchrun's RANK/LOCAL_RANK/WORLD_SIZE), with gloo on CPU."""
+        self.gpu_world_size = int(os.getenv("WORLD_SIZE", "1"))
+        self.is_distributed = self.gpu_world_size > 1
+        if not self.is_distributed or not str(self.device).startswith("cpu"):
+            super()._configure_multi_gpu()
+            return
+        self.gpu_local_rank = int(os.getenv("LOCAL_RANK", "0"))
+        self.gpu_global_rank = int(os.getenv("RANK", "0"))
+        self.cfg["multi_gpu"] = {
+            "global_rank": self.gpu_global_rank,
+            "local_rank": self.gpu_local_rank,
+            "world_size": self.gpu_world_size,
+        }
+        if not torch.distributed.is_initialized():
+            torch.distributed.init_process_group(backend="gloo", rank=self.gpu_global_rank, world_size=self.gpu_world_size)
 
     def save(self, path: str, infos: dict | None = None) -> None:
         saved = self.alg.save()

@@ -4,6 +4,7 @@
     python tasks/train.py --max-minutes 9          # stop cleanly (checkpoint + export) before 9 minutes
     python tasks/train.py --resume runs/x/model_100.pt --run-dir runs/x
     python tasks/train.py --env.rewards.step 3.0 --ppo.learning-rate 3e-4   # any config field
+    torchrun --nproc-per-node 2 tasks/train.py --num-envs 4096   # one process and its worlds per GPU
 """
 
 from __future__ import annotations
@@ -58,11 +59,19 @@ def _git_commit() -> str:
         return "unknown"
 
 
+def distributed_rank() -> tuple[int, int, int]:
+    """(global rank, local rank, world size) under torchrun; (0, 0, 1) otherwise."""
+    import os
+
+    return int(os.getenv("RANK", "0")), int(os.getenv("LOCAL_RANK", "0")), int(os.getenv("WORLD_SIZE", "1"))
+
+
 def resolve_defaults(args: TrainArgs) -> TrainArgs:
     import torch
 
+    rank, local_rank, _ = distributed_rank()
     if args.device is None:
-        args.device = "cuda:0" if torch.cuda.is_available() else "cpu"
+        args.device = f"cuda:{local_rank}" if torch.cuda.is_available() else "cpu"
     cuda = args.device.startswith("cuda")
     if cuda and not torch.cuda.is_available():
         raise SystemExit(f"--device {args.device} asked for, but no CUDA device is available")
@@ -72,8 +81,14 @@ def resolve_defaults(args: TrainArgs) -> TrainArgs:
         args.max_iterations = 1500 if cuda else 3
     if args.max_iterations < 1:
         raise SystemExit("--max-iterations must be at least 1")
+    if args.num_envs < args.ppo.num_mini_batches:
+        # Recurrent mini-batches split the worlds; an empty one has a NaN loss.
+        raise SystemExit(
+            f"--num-envs {args.num_envs} is smaller than --ppo.num-mini-batches {args.ppo.num_mini_batches}"
+        )
     args.env.num_envs = args.num_envs
-    args.env.seed = args.seed
+    # Each process of a multi-GPU run simulates its own worlds, with its own random streams.
+    args.env.seed = args.seed + rank
     if args.run_dir is None:
         args.run_dir = REPO / "runs" / time.strftime("%Y%m%d-%H%M%S")
     return args
@@ -95,9 +110,11 @@ def main(args: TrainArgs) -> Path:
     from cassie_warp.rl import CassieRunner
 
     wp.config.quiet = True
-    torch.manual_seed(args.seed)
+    rank, _, world_size = distributed_rank()
+    torch.manual_seed(args.seed + rank)
     run_dir = Path(args.run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    if rank == 0:
+        run_dir.mkdir(parents=True, exist_ok=True)
     env = CassieFootstepEnv(args.env, device=args.device)
     runner = CassieRunner(
         env, args.ppo, log_dir=str(run_dir), device=args.device, verbose=args.verbose, curriculum=args.curriculum
@@ -114,6 +131,7 @@ def main(args: TrainArgs) -> Path:
 
     config = {
         "git_commit": _git_commit(),
+        "world_size": world_size,
         "device": args.device,
         "gpu": torch.cuda.get_device_name(args.device) if args.device.startswith("cuda") else None,
         "args": {k: str(v) for k, v in asdict(args).items() if k not in ("env", "ppo", "curriculum")},
@@ -121,7 +139,8 @@ def main(args: TrainArgs) -> Path:
         "ppo": asdict(args.ppo),
         "curriculum": asdict(args.curriculum),
     }
-    atomic_write_json(run_dir / "config.json", config)
+    if rank == 0:
+        atomic_write_json(run_dir / "config.json", config)
 
     t0 = time.time()
     target = start_iteration + args.max_iterations
@@ -136,12 +155,14 @@ def main(args: TrainArgs) -> Path:
         if args.max_minutes is not None and (time.time() - t0) / 60.0 > args.max_minutes:
             print(f"stopping after {(time.time() - t0) / 60:.1f} min (budget {args.max_minutes} min)")
             break
-    # rsl-rl names a checkpoint after the index of its last iteration.
+    # rsl-rl names a checkpoint after the index of its last iteration; only rank 0 writes files.
     checkpoint = run_dir / f"model_{runner.current_learning_iteration - 1}.pt"
+    if rank != 0:
+        return checkpoint
     paths = runner.export(run_dir / "exported")
     summary = {
         "iterations": runner.current_learning_iteration,
-        "samples": runner.current_learning_iteration * args.ppo.num_steps_per_env * args.num_envs,
+        "samples": runner.current_learning_iteration * args.ppo.num_steps_per_env * args.num_envs * world_size,
         "wall_clock_s_this_invocation": time.time() - t0,
         "checkpoint": str(checkpoint),
         "exported": {k: str(v) for k, v in paths.items()},

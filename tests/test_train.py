@@ -21,6 +21,7 @@ spec.loader.exec_module(train)
 def tiny_args(run_dir: Path, **kw) -> "train.TrainArgs":
     args = train.TrainArgs(device="cpu", num_envs=2, max_iterations=2, run_dir=run_dir, **kw)
     args.ppo.num_steps_per_env = 4
+    args.ppo.num_mini_batches = 2
     args.ppo.save_interval = 1
     return args
 
@@ -37,6 +38,10 @@ def test_training_writes_checkpoint_config_metrics(trained):
     assert checkpoint.is_file() and checkpoint.name == "model_1.pt"
     data = read_checkpoint(checkpoint)
     assert data["iter"] == 2
+    first = read_checkpoint(run_dir / "model_0.pt")
+    changed = [k for k, v in data["actor_state_dict"].items() if not torch.equal(v, first["actor_state_dict"][k])]
+    assert any("rnn" in k for k in changed)  # the second update moved the weights (finite losses)
+    assert all(torch.isfinite(v).all() for v in data["actor_state_dict"].values())
     assert data["infos"]["interface"]["num_policy_obs"] == 42
     config = json.loads((run_dir / "config.json").read_text())
     assert config["env"]["num_envs"] == 2 and config["ppo"]["rnn_num_layers"] == 2
@@ -95,3 +100,10 @@ def test_bad_checkpoints_are_refused(trained, tmp_path):
         train.main(args)
     with pytest.raises(CheckpointError):
         load_policy(corrupt)
+
+
+def test_too_few_worlds_for_the_mini_batches_is_refused(tmp_path):
+    args = tiny_args(tmp_path)
+    args.ppo.num_mini_batches = 4
+    with pytest.raises(SystemExit, match="num-mini-batches"):
+        train.main(args)
