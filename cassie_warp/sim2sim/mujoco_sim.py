@@ -24,7 +24,11 @@ from cassie_warp.sim import kernels
 from cassie_warp.sim.config import SimCfg
 from cassie_warp.sim.simulator import model_source
 
-MJ_SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "pgs": mujoco.mjtSolver.mjSOL_PGS, "cg": mujoco.mjtSolver.mjSOL_CG}
+MJ_SOLVERS = {
+    "newton": mujoco.mjtSolver.mjSOL_NEWTON,
+    "pgs": mujoco.mjtSolver.mjSOL_PGS,
+    "cg": mujoco.mjtSolver.mjSOL_CG,
+}
 MJ_INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
@@ -207,7 +211,11 @@ class MujocoCassieSim:
     def _bind(self) -> None:
         b, m = self.batch, self.model
         self._mj_qpos, self._mj_qvel, self._mj_ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
-        self._site_xpos, self._site_xmat, self._sensordata = b.bind("site_xpos"), b.bind("site_xmat"), b.bind("sensordata")
+        self._site_xpos, self._site_xmat, self._sensordata = (
+            b.bind("site_xpos"),
+            b.bind("site_xmat"),
+            b.bind("sensordata"),
+        )
         adr = {m.sensor(i).name: int(m.sensor_adr[i]) for i in range(m.nsensor)}
         contact = [adr[f"{s}_foot_ground_contact"] for s in robot.SIDES]
         # Each contact slot is (found, normal, tangent 1, tangent 2); empty slots are zero.
@@ -239,8 +247,10 @@ class MujocoCassieSim:
             mj_model=m,
             mjw_model=SimpleNamespace(
                 **{
-                    name: wp.array(np.tile(getattr(m, name), (n,) + (1,) * getattr(m, name).ndim).astype(np.float32),
-                                   dtype=wp.vec3 if name in vec3 else float)
+                    name: wp.array(
+                        np.tile(getattr(m, name), (n,) + (1,) * getattr(m, name).ndim).astype(np.float32),
+                        dtype=wp.vec3 if name in vec3 else float,
+                    )
                     for name in DYNAMICS_FIELDS
                 }
             ),
@@ -313,7 +323,11 @@ class MujocoCassieSim:
     # ------------------------------------------------------------------ resets
     def _write_dynamics(self, ids: np.ndarray) -> None:
         for name in DYNAMICS_FIELDS:
-            rows = getattr(self.solver.mjw_model, name).numpy()[ids].reshape((len(ids),) + self._dynamics_nominal[name].shape)
+            rows = (
+                getattr(self.solver.mjw_model, name)
+                .numpy()[ids]
+                .reshape((len(ids),) + self._dynamics_nominal[name].shape)
+            )
             if name not in self._expanded:
                 if np.allclose(rows, self._dynamics_nominal[name].astype(np.float32)):
                     continue
@@ -350,7 +364,8 @@ class MujocoCassieSim:
         k = int(sel.sum())
         a = self._np
         a["reset_qpos"][sel] = np.broadcast_to(np.asarray(qpos, dtype=np.float32), (k, robot.NQ))
-        a["reset_qvel"][sel] = 0.0 if qvel is None else np.broadcast_to(np.asarray(qvel, dtype=np.float32), (k, robot.NV))
+        a["reset_qvel"][sel] = (
+            0.0 if qvel is None else np.broadcast_to(np.asarray(qvel, dtype=np.float32), (k, robot.NV))
+        )
         a["world_mask"][:] = sel
         self.apply_reset()
-

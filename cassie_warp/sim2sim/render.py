@@ -1,7 +1,7 @@
 """Looking at a MuJoCo run: an MP4 of one world (offscreen ``mujoco.Renderer``) or a live viewer.
 
 Both are ``on_step`` hooks for ``suite.run_suite``: after every policy step they copy the chosen
-world's qpos into an MjData of their own and show it from the pelvis-tracking camera.
+world's qpos into an MjData of their own and show it (the video from a camera following the pelvis).
 
 MuJoCo picks its OpenGL backend when ``mujoco`` is first imported, so a headless caller chooses
 ``MUJOCO_GL`` (egl or osmesa) before that; ``pick_gl_backend`` probes which works in a subprocess.
@@ -35,7 +35,12 @@ def pick_gl_backend() -> str | None:
     for backend in (["glfw"] if has_display() else []) + ["egl", "osmesa"]:
         env = dict(os.environ, MUJOCO_GL=backend)
         try:
-            ok = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, timeout=60).returncode == 0
+            ok = (
+                subprocess.run(
+                    [sys.executable, "-c", _PROBE], env=env, check=False, capture_output=True, timeout=60
+                ).returncode
+                == 0
+            )
         except (OSError, subprocess.TimeoutExpired):
             ok = False
         if ok:
@@ -88,6 +93,16 @@ class _WorldFollower:
         self._opened()
         return True
 
+    def _camera(self):
+        """A side view that follows the pelvis from 3 m, looking slightly down."""
+        import mujoco
+
+        cam = mujoco.MjvCamera()
+        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        cam.trackbodyid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "pelvis")
+        cam.distance, cam.azimuth, cam.elevation = 3.0, 90.0, -15.0
+        return cam
+
     def _pose(self) -> None:
         import mujoco
 
@@ -120,6 +135,7 @@ class VideoRecorder(_WorldFollower):
                 f"offscreen rendering failed ({type(exc).__name__}: {exc}); set MUJOCO_GL=egl or MUJOCO_GL=osmesa "
                 "(with libegl1 or libosmesa6 installed)"
             ) from exc
+        self.cam = self._camera()
         fps = round(1.0 / self.env.cfg.sim.policy_dt)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         cmd = [self.ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24"]
@@ -130,7 +146,7 @@ class VideoRecorder(_WorldFollower):
         if not self._attach(env, layout):
             return
         self._pose()
-        self.renderer.update_scene(self.data, camera="track")
+        self.renderer.update_scene(self.data, camera=self.cam)
         self.proc.stdin.write(self.renderer.render().tobytes())
         self.frames += 1
 

@@ -48,7 +48,16 @@ def compare(newton: dict | None, mujoco: dict, th: Thresholds) -> tuple[list[dic
                 ok &= check(f"{name}: |step-error gap| [m]", None if gap is None else abs(gap), th.max_gap)
         elif nw is not None:
             ok &= check(f"{name}: mujoco - newton fall rate", mj["fall_rate"] - nw["fall_rate"], th.max_push_fall_gap)
-        rows.append({"test": name, "nominal": mj["nominal"], "newton": _summary(nw), "mujoco": _summary(mj), "gap": gap, "passed": ok})
+        rows.append(
+            {
+                "test": name,
+                "nominal": mj["nominal"],
+                "newton": _summary(nw),
+                "mujoco": _summary(mj),
+                "gap": gap,
+                "passed": ok,
+            }
+        )
     return rows, checks
 
 
@@ -117,16 +126,17 @@ def sweep_table(rows: list[dict]) -> str:
     if not rows:
         return ""
     tests = list(rows[0]["gaps"])
-    head = f"| {rows[0]['param']} | nominal falls | push falls | max abs gap [m] | " + " | ".join(f"gap {t} [m]" for t in tests) + " |"
+    head = (
+        f"| {rows[0]['param']} | nominal falls | push falls | max abs gap [m] | "
+        + " | ".join(f"gap {t} [m]" for t in tests)
+        + " |"
+    )
     lines = [head, "|" + "---|" * (4 + len(tests))]
     for r in rows:
         cells = ["-" if r["gaps"][t] is None else f"{r['gaps'][t]:+.3f}" for t in tests]
         worst = "-" if r["max_abs_gap"] is None else f"{r['max_abs_gap']:.3f}"
-        lines.append(
-            f"| {r['value']} | {r['nominal_falls']}/{r['nominal_worlds']} | {r['push_falls']}/{r['push_worlds']} | {worst} | "
-            + " | ".join(cells)
-            + " |"
-        )
+        falls = f"{r['nominal_falls']}/{r['nominal_worlds']} | {r['push_falls']}/{r['push_worlds']}"
+        lines.append(f"| {r['value']} | {falls} | {worst} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -152,7 +162,10 @@ def markdown_report(report: dict) -> str:
 
 
 def write_report(report: dict, json_path: Path | None, md_path: Path | None) -> None:
-    for path, text in ((json_path, json.dumps(report, indent=2, default=str)), (md_path, markdown_report(report) if md_path else "")):
+    for path, text in (
+        (json_path, json.dumps(report, indent=2, default=str)),
+        (md_path, markdown_report(report) if md_path else ""),
+    ):
         if path is None:
             continue
         path = Path(path)

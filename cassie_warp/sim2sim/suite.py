@@ -65,7 +65,7 @@ class SuiteCfg:
 @dataclass
 class WorldPlan:
     command: tuple[float, float]
-    """Initial (and, in the constant and in-place tests, every) command (L [m], theta [rad])."""
+    """Initial command (L [m], theta [rad]); in the constant mode, every command."""
     sequence: np.ndarray | None = None
     """(2, S, 2) per-foot commands of the sequence mode; the last entry repeats."""
     push: tuple[float, float, float] | None = None
@@ -80,10 +80,6 @@ class TestCase:
     duration: float
     nominal: bool
     worlds: list[WorldPlan] = field(default_factory=list)
-
-
-def _constant_table(command: tuple[float, float]) -> np.ndarray:
-    return np.array([[command], [command]], dtype=np.float32)
 
 
 def _sequence_table(cfg: SuiteCfg) -> np.ndarray:
@@ -104,29 +100,33 @@ def build_suite(cfg: SuiteCfg) -> list[TestCase]:
     unknown = set(cfg.tests) - set(TEST_KINDS)
     if unknown:
         raise ValueError(f"unknown tests {sorted(unknown)}; choose from {TEST_KINDS}")
-    d = (lambda s: cfg.duration or s)
+    d = lambda s: cfg.duration or s
+    in_place = (0.0, 0.0)
     tests = []
     if "constant" in cfg.tests:
-        worlds = []
-        for length, angle in cfg.constant_commands:
-            c = (float(length), math.radians(angle))
-            worlds.append(WorldPlan(c, _constant_table(c), label=f"L={length:g} m, theta={angle:g} deg"))
-        tests.append(TestCase("constant", "sequence", d(cfg.constant_duration), True, worlds))
+        worlds = [
+            WorldPlan((float(length), math.radians(angle)), label=f"L={length:g} m, theta={angle:g} deg")
+            for length, angle in cfg.constant_commands
+        ]
+        tests.append(TestCase("constant", "constant", d(cfg.constant_duration), True, worlds))
     if "random" in cfg.tests:
         start = (cfg.random_start[0], math.radians(cfg.random_start[1]))
         worlds = [WorldPlan(start, label=f"world {i}") for i in range(cfg.random_worlds)]
         dl, da = cfg.random_increment
-        tests.append(TestCase(f"random +-{dl:g} m, +-{da:g} deg", "random_increment", d(cfg.random_duration), True, worlds))
+        name = f"random +-{dl:g} m, +-{da:g} deg"
+        tests.append(TestCase(name, "random_increment", d(cfg.random_duration), True, worlds))
     if "sequence" in cfg.tests:
-        tests.append(TestCase("sequence", "sequence", d(cfg.sequence_duration), True, [WorldPlan((0.0, 0.0), _sequence_table(cfg), label="L/R sequence")]))
+        plan = WorldPlan(in_place, _sequence_table(cfg), label="L/R sequence")
+        tests.append(TestCase("sequence", "sequence", d(cfg.sequence_duration), True, [plan]))
     if "in_place" in cfg.tests:
-        tests.append(TestCase("in_place", "sequence", d(cfg.in_place_duration), True, [WorldPlan((0.0, 0.0), _constant_table((0.0, 0.0)), label="in place")]))
+        plan = WorldPlan(in_place, label="in place")
+        tests.append(TestCase("in_place", "constant", d(cfg.in_place_duration), True, [plan]))
     if "push" in cfg.tests:
         worlds = [
-            WorldPlan((0.0, 0.0), _constant_table((0.0, 0.0)), (cfg.push_time, cfg.push_speed * fx, cfg.push_speed * fy), label=name)
+            WorldPlan(in_place, push=(cfg.push_time, cfg.push_speed * fx, cfg.push_speed * fy), label=name)
             for name, (fx, fy) in PUSH_DIRECTIONS.items()
         ]
-        tests.append(TestCase(f"push {cfg.push_speed:g} m/s", "sequence", d(cfg.push_duration), False, worlds))
+        tests.append(TestCase(f"push {cfg.push_speed:g} m/s", "constant", d(cfg.push_duration), False, worlds))
     return tests
 
 
@@ -157,7 +157,9 @@ class WorldRecord:
     fall_step: int | None = None
 
 
-def run_group(env, policy, worlds: list[WorldPlan], policy_steps: int, clean_start: bool, on_step=None) -> list[WorldRecord]:
+def run_group(
+    env, policy, worlds: list[WorldPlan], policy_steps: int, clean_start: bool, on_step=None
+) -> list[WorldRecord]:
     """Walk ``worlds`` for ``policy_steps`` policy steps; ``on_step(env, step)`` sees every step."""
     n = len(worlds)
     if clean_start:
@@ -165,7 +167,14 @@ def run_group(env, policy, worlds: list[WorldPlan], policy_steps: int, clean_sta
     env.set_constant_commands(np.array([w.command for w in worlds], dtype=np.float32))
     if env.cfg.commands.mode == "sequence":
         length = max(w.sequence.shape[1] for w in worlds)
-        table = np.stack([np.concatenate([w.sequence, np.repeat(w.sequence[:, -1:], length - w.sequence.shape[1], axis=1)], axis=1) for w in worlds])
+        table = np.stack(
+            [
+                np.concatenate(
+                    [w.sequence, np.repeat(w.sequence[:, -1:], length - w.sequence.shape[1], axis=1)], axis=1
+                )
+                for w in worlds
+            ]
+        )
         env.set_sequence_commands(table)
     obs = env.reset()
     policy.reset(n)
@@ -173,7 +182,7 @@ def run_group(env, policy, worlds: list[WorldPlan], policy_steps: int, clean_sta
     pushes = {}
     for w, plan in enumerate(worlds):
         if plan.push is not None:
-            pushes.setdefault(int(round(plan.push[0] / dt)), []).append((w, plan.push[1:]))
+            pushes.setdefault(round(plan.push[0] / dt), []).append((w, plan.push[1:]))
     records = [WorldRecord() for _ in range(n)]
     alive = np.ones(n, dtype=bool)
     for step in range(policy_steps):
@@ -204,7 +213,7 @@ def run_group(env, policy, worlds: list[WorldPlan], policy_steps: int, clean_sta
 
 def score(test: TestCase, records: list[WorldRecord], policy_dt: float, warmup: int) -> dict:
     """Fall rate and step error of one test over its own duration."""
-    steps = int(round(test.duration / policy_dt))
+    steps = round(test.duration / policy_dt)
     errors, per_world, falls = [], [], 0
     for plan, rec in zip(test.worlds, records):
         fell = rec.fall_step is not None and rec.fall_step < steps
@@ -249,7 +258,7 @@ def run_suite(make_env, make_policy, base_cfg: EnvCfg, suite: SuiteCfg, on_step=
     for mode, group in group_by_mode(tests).items():
         worlds = [w for t in group for w in t.worlds]
         layout = [(t.name, i) for t in group for i in range(len(t.worlds))]
-        steps = int(round(max(t.duration for t in group) / dt))
+        steps = round(max(t.duration for t in group) / dt)
         env = make_env(group_env_cfg(base_cfg, suite, mode, len(worlds), steps))
         hook = None if on_step is None else (lambda e, s, layout=layout: on_step(e, s, layout))
         records = run_group(env, make_policy(env), worlds, steps, suite.clean_start, hook)

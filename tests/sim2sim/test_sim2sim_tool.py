@@ -1,0 +1,151 @@
+"""tools/sim2sim.py end to end on the CPU: short suites, the JSON and Markdown reports, exit codes."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _load(name: str, path: Path):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+sim2sim = _load("sim2sim_tool", REPO / "tools" / "sim2sim.py")
+TOOL = REPO / "tools" / "sim2sim.py"
+# MuJoCo alone, one test, two seconds: the cheapest run that exercises the whole tool.
+QUICK = ["--no-newton", "--tests", "in_place", "--duration", "2", "--warmup", "0"]
+
+
+@pytest.fixture(scope="module")
+def tiny_policy(tmp_path_factory) -> Path:
+    """A policy exported after one tiny training iteration (untrained, but the real format)."""
+    train = _load("train_task_sim2sim", REPO / "tasks" / "train.py")
+    run_dir = tmp_path_factory.mktemp("run")
+    args = train.TrainArgs(device="cpu", num_envs=2, max_iterations=1, run_dir=run_dir)
+    args.ppo.num_steps_per_env = 4
+    args.ppo.num_mini_batches = 2
+    train.main(args)
+    return run_dir / "exported" / "policy.pt"
+
+
+class _Falling(torch.nn.Module):
+    """The exported policy's interface, with constant full-scale hip-roll and knee actions."""
+
+    def __init__(self):
+        super().__init__()
+        self.obs_normalizer = torch.nn.Identity()
+        self.rnn = torch.nn.LSTM(42, 4)
+        self.mlp = torch.nn.Linear(4, 10)
+        self.deterministic_output = torch.nn.Identity()
+        with torch.no_grad():
+            self.mlp.weight.zero_()
+            self.mlp.bias.copy_(torch.tensor([2.0, 0.0, 0.0, 2.0, 0.0] * 2))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        y, _ = self.rnn(obs.unsqueeze(0))
+        return self.deterministic_output(self.mlp(y.squeeze(0)))
+
+
+class _ZeroPolicy:
+    """Neutral setpoints: the robot sags at the knees and falls within a few seconds."""
+
+    def reset(self, n):
+        self.n = n
+
+    def reset_done(self, dones):
+        pass
+
+    def act(self, obs):
+        return torch.zeros(obs.shape[0], 10)
+
+
+def test_two_second_validation_writes_reports(tiny_policy, tmp_path):
+    out = tmp_path / "report"
+    argv = ["--policy", str(tiny_policy), "--out", str(out), "--duration", "2", "--warmup", "0"]
+    argv += ["--tests", "constant,in_place", "--constant", "0.3:0"]
+    argv += ["--newton-device", "cpu", "--newton-physics", "training"]
+    argv += ["--max-fall-rate", "1", "--max-gap", "1", "--max-push-fall-gap", "1"]
+    assert sim2sim.main(argv) == 0
+    report = json.loads(out.with_suffix(".json").read_text())
+    assert report["passed"] and report["checks"] and all(c["passed"] for c in report["checks"])
+    assert set(report["newton"]) == set(report["mujoco"]) == {"constant", "in_place"}
+    for sim in ("newton", "mujoco"):
+        constant = report[sim]["constant"]
+        assert constant["worlds"] == 1 and constant["per_world"][0]["label"] == "L=0.3 m, theta=0 deg"
+        assert constant["touchdowns"] >= 1 and constant["step_error_mean"] > 0
+    rows = {r["test"]: r for r in report["comparison"]}
+    assert rows["constant"]["gap"] == pytest.approx(
+        report["mujoco"]["constant"]["step_error_mean"] - report["newton"]["constant"]["step_error_mean"]
+    )
+    assert report["settings"]["mujoco_options"]["timestep"] == 0.0005
+    assert report["policy"]["sha256"] and report["timing"]["mujoco_s"] > 0
+    md = out.with_suffix(".md").read_text()
+    assert "| constant | yes |" in md and "Verdict: PASS" in md
+
+
+def test_a_falling_policy_fails_the_gate(tmp_path):
+    policy = tmp_path / "falling.pt"
+    torch.jit.script(_Falling()).save(str(policy))
+    out = tmp_path / "falls"
+    cmd = [sys.executable, str(TOOL), "--policy", str(policy), "--out", str(out), *QUICK]
+    proc = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1, proc.stderr[-3000:]
+    report = json.loads(out.with_suffix(".json").read_text())
+    assert not report["passed"] and report["newton"] is None
+    in_place = report["mujoco"]["in_place"]
+    assert in_place["falls"] == 1 and in_place["per_world"][0]["fall_time_s"] < 2.0
+    assert "FAIL" in proc.stdout and "in_place: mujoco fall rate" in proc.stdout
+
+
+def test_sweep_and_stress_flags(tmp_path):
+    out = tmp_path / "sweep"
+    argv = ["--policy", str(tmp_path / "unused.pt"), "--out", str(out), *QUICK, "--duration", "1"]
+    argv += ["--tests", "in_place,push", "--push-time", "0.2"]
+    argv += ["--solver", "pgs", "--torque-delay", "4", "--torque-speed-limit", "--sweep", "friction=0.5,1.0"]
+    code = sim2sim.main(argv, make_policy=lambda env: _ZeroPolicy())
+    report = json.loads(out.with_suffix(".json").read_text())
+    assert code == (0 if report["passed"] else 1)
+    opts = report["settings"]["mujoco_options"]
+    assert (
+        opts["solver"] == "pgs"
+        and opts["iterations"] == 50
+        and opts["torque_delay"] == 4
+        and opts["torque_speed_limit"]
+    )
+    assert [r["value"] for r in report["sweep"]] == [0.5, 1.0]
+    assert all(r["param"] == "friction" and r["nominal_worlds"] == 1 and r["push_worlds"] == 4 for r in report["sweep"])
+    assert report["mujoco"]["push 0.5 m/s"]["worlds"] == 4
+    assert "## Stress sweep: friction" in out.with_suffix(".md").read_text()
+    assert sim2sim.main([*argv[:-2], "--sweep", "timestep=0.0007"], make_policy=lambda env: _ZeroPolicy()) == 2
+
+
+@pytest.mark.slow
+def test_video_is_written_or_explained(tmp_path, monkeypatch):
+    """An MP4 where offscreen GL and an encoder exist; otherwise a clear message, and the run goes on."""
+    from cassie_warp.sim2sim import render
+
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    can_render = render.pick_gl_backend() is not None and render.ffmpeg_executable() is not None
+    video, out = tmp_path / "run.mp4", tmp_path / "video"
+    policy = tmp_path / "falling.pt"
+    torch.jit.script(_Falling()).save(str(policy))
+    cmd = [sys.executable, str(TOOL), "--policy", str(policy), "--out", str(out), *QUICK, "--duration", "0.5"]
+    proc = subprocess.run([*cmd, "--video", str(video)], check=False, capture_output=True, text=True, timeout=300)
+    assert proc.returncode in (0, 1), proc.stderr[-3000:]
+    report = json.loads(out.with_suffix(".json").read_text())
+    if can_render:
+        assert video.stat().st_size > 1000 and report["render"]["video"]["frames"] == 20, proc.stderr[-2000:]
+    else:
+        assert not video.exists() and "--video" in proc.stderr, proc.stderr[-2000:]
