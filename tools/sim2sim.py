@@ -164,10 +164,12 @@ def main(argv: list[str] | None = None, make_policy=None) -> int:
     import warp as wp
 
     from cassie_warp.config import footstep_env_cfg
+    from cassie_warp.params import torque_delay_steps
     from cassie_warp.policy import file_sha256, load_policy
     from cassie_warp.sim2sim import render, report
     from cassie_warp.sim2sim.envs import make_env
-    from cassie_warp.sim2sim.mujoco_sim import MujocoOptions
+    from cassie_warp.sim2sim.model_diff import model_differences
+    from cassie_warp.sim2sim.mujoco_sim import MujocoOptions, build_mj_model
     from cassie_warp.sim2sim.suite import run_suite
 
     wp.config.quiet = True
@@ -199,12 +201,21 @@ def main(argv: list[str] | None = None, make_policy=None) -> int:
         return 2
 
     timing = {}
-    newton = None
+    newton, differences = None, None
     if not args.no_newton:
         t0 = time.perf_counter()
         print(f"sim2sim: Newton on {device} ({args.newton_physics} physics) ...", flush=True)
-        newton = run_suite(lambda cfg: make_env("newton", cfg, device), make_policy, newton_cfg, suite)
+        built = []
+
+        def make_newton(cfg):
+            built.append(make_env("newton", cfg, device))
+            return built[-1]
+
+        newton = run_suite(make_newton, make_policy, newton_cfg, suite)
         timing["newton_s"] = round(time.perf_counter() - t0, 1)
+        mj_model = build_mj_model(options.sim_cfg(mujoco_cfg.sim), options)
+        differences = model_differences(built[0].sim.solver, mj_model)
+        del built
 
     hooks, looked = {}, {}
     for name, wanted, make in (
@@ -242,16 +253,18 @@ def main(argv: list[str] | None = None, make_policy=None) -> int:
             sweep.append(report.sweep_row(name, value, run_mujoco(replace(options, **{field: value})), newton))
         timing["sweep_s"] = round(time.perf_counter() - t0, 1)
 
-    newton_text = (
-        "not run"
-        if newton is None
-        else f"SolverMuJoCo on {device}, {args.newton_physics} physics "
-        + (
-            f"({newton_cfg.sim.physics_dt * 1e3:g} ms, {newton_cfg.sim.integrator}, {newton_cfg.sim.solver} "
-            f"{newton_cfg.sim.iterations}/{newton_cfg.sim.ls_iterations} iterations)"
+    ns = newton_cfg.sim
+    newton_text = "not run"
+    if newton is not None:
+        newton_text = (
+            f"SolverMuJoCo on {device}, {args.newton_physics} physics ({ns.physics_dt * 1e3:g} ms, {ns.integrator}, "
+            f"{ns.solver} {ns.iterations}/{ns.ls_iterations} iterations, torque delay "
+            f"{torque_delay_steps(newton_cfg)[2]} steps, torque-speed limit {ns.torque_speed_limit})"
         )
-    )
-    resolved = options.resolved(options.sim_cfg(mujoco_cfg.sim))
+    mujoco_sim_cfg = options.sim_cfg(mujoco_cfg.sim)
+    resolved = options.resolved(mujoco_sim_cfg)
+    if resolved["torque_delay"] is None:
+        resolved["torque_delay"] = torque_delay_steps(replace(mujoco_cfg, sim=mujoco_sim_cfg))[2]
     result = {
         "policy": {"path": str(args.policy), "sha256": file_sha256(args.policy) if args.policy.is_file() else "-"},
         "settings": {
@@ -269,6 +282,7 @@ def main(argv: list[str] | None = None, make_policy=None) -> int:
         "passed": all(c["passed"] for c in checks),
         "verdict": report.verdict_text(checks),
         "sweep": sweep,
+        "model_differences": differences,
         "render": looked,
         "timing": timing,
     }

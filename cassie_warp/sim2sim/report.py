@@ -155,6 +155,10 @@ def markdown_report(report: dict) -> str:
         "",
         f"Thresholds: {s['thresholds']}.",
     ]
+    if report.get("model_differences") is not None:
+        from cassie_warp.sim2sim.model_diff import differences_table
+
+        lines += ["", "## Newton's MuJoCo model vs ours", "", differences_table(report["model_differences"])]
     if report.get("sweep"):
         lines += ["", f"## Stress sweep: {report['sweep'][0]['param']}", "", sweep_table(report["sweep"])]
     lines += ["", f"Wall clock: {report['timing']}."]

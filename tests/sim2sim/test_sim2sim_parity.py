@@ -16,6 +16,7 @@ from cassie_warp.config import footstep_env_cfg
 from cassie_warp.env import CassieFootstepEnv
 from cassie_warp.sim.config import SimCfg
 from cassie_warp.sim2sim.envs import MujocoFootstepEnv, use_clean_start
+from cassie_warp.sim2sim.model_diff import model_differences
 from cassie_warp.sim2sim.mujoco_sim import MujocoCassieSim, MujocoOptions, build_mj_model
 
 N = 3
@@ -146,3 +147,15 @@ def test_stress_options_reach_the_model():
     assert sim.torque_delay.numpy().tolist() == [9, 9] and sim.delay_line.shape[1] == 10
     with pytest.raises(ValueError, match="solver"):
         MujocoOptions(solver="dantzig").validate()
+
+
+def test_newtons_model_differs_only_where_known(envs):
+    """What SolverMuJoCo simulates against our C MuJoCo model under the same SimCfg. Known and
+    harmless: MuJoCo Warp raises the solver tolerance to 1e-6 for float32; Newton disables
+    multi-point CCD (we do too, and also auto-reset) and widens the contact detection envelope
+    (geom_gap 0.1 with MuJoCo's gap semantics: no forces until contact)."""
+    newton, mj = envs
+    newton.step(torch.zeros(N, 10))  # SolverMuJoCo takes its timestep from the step call
+    rows = {r["field"]: r for r in model_differences(newton.sim.solver, mj.sim.model)}
+    assert set(rows) == {"opt.tolerance", "opt.disableflags", "geom_gap"}, rows
+    assert rows["opt.tolerance"]["newton"] == pytest.approx(1e-6)
