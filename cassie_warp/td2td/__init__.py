@@ -9,4 +9,4 @@ transposed-convolution network), ``evaluate`` (MSE, reachable-set IoU, figures) 
 from cassie_warp.td2td.grid import GridSpec, cartesian_to_polar, polar_to_cartesian
 from cassie_warp.td2td.model import REACHABLE_ERROR, TD2TDModel, TD2TDNet
 
-__all__ = ["GridSpec", "REACHABLE_ERROR", "TD2TDModel", "TD2TDNet", "cartesian_to_polar", "polar_to_cartesian"]
+__all__ = ["REACHABLE_ERROR", "GridSpec", "TD2TDModel", "TD2TDNet", "cartesian_to_polar", "polar_to_cartesian"]

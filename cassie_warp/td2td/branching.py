@@ -41,7 +41,13 @@ _MODEL_BUFFERS = ("body_mass", "body_inertia", "body_ipos", "dof_damping", "geom
 
 
 def _per_world(arr, n: int) -> bool:
-    return isinstance(arr, wp.array) and arr.ndim >= 1 and arr.shape[0] == n and arr.size > 0 and all(s > 0 for s in arr.strides)
+    return (
+        isinstance(arr, wp.array)
+        and arr.ndim >= 1
+        and arr.shape[0] == n
+        and arr.size > 0
+        and all(s > 0 for s in arr.strides)
+    )
 
 
 def live_views(env) -> dict[str, torch.Tensor]:
@@ -122,7 +128,9 @@ class WorldStore:
 def heading_offset_to_world(offset_xy: torch.Tensor, heading: torch.Tensor) -> torch.Tensor:
     """Heading-frame ground offsets (..., 2) -> world frame, as the env's ``command_offset``."""
     c, s = torch.cos(heading), torch.sin(heading)
-    return torch.stack([c * offset_xy[..., 0] - s * offset_xy[..., 1], s * offset_xy[..., 0] + c * offset_xy[..., 1]], -1)
+    return torch.stack(
+        [c * offset_xy[..., 0] - s * offset_xy[..., 1], s * offset_xy[..., 0] + c * offset_xy[..., 1]], -1
+    )
 
 
 def switch_commands(env, foot: torch.Tensor, touchdown_xy: torch.Tensor, command: torch.Tensor) -> None:
@@ -139,7 +147,9 @@ def switch_commands(env, foot: torch.Tensor, touchdown_xy: torch.Tensor, command
     command = command.to(dev, torch.float32)
     rows = torch.arange(n, device=dev)
     heading = wp.to_torch(b.heading)
-    offset = heading_offset_to_world(torch.stack([command[:, 0], torch.zeros_like(command[:, 0])], -1), heading + command[:, 1])
+    offset = heading_offset_to_world(
+        torch.stack([command[:, 0], torch.zeros_like(command[:, 0])], -1), heading + command[:, 1]
+    )
     foot_cmd, target = wp.to_torch(b.foot_cmd), wp.to_torch(b.target)
     foot_cmd[rows, foot] = command
     target[rows, foot] = touchdown_xy.to(dev, torch.float32) + offset

@@ -46,7 +46,8 @@ def _play_env_cfg() -> EnvCfg:
 @dataclass
 class CollectCfg:
     policy: Path
-    """The walking policy (training checkpoint, TorchScript or ONNX export)."""
+    """The walking policy: a training checkpoint or the TorchScript export (the ONNX export runs
+    one world at a time and is not accepted)."""
     out: Path = Path("runs/td2td/data")
     """Collection folder: shards and manifest.json; an existing one is resumed."""
     num_states: int = 1000
@@ -126,17 +127,22 @@ class Progress:
 
     def __init__(self, total: int, quiet: bool = False):
         self.total, self.done, self.quiet = total, 0, quiet
-        self.samples, self.t0 = 0, time.time()
+        self.done_here, self.samples, self.t0 = 0, 0, time.time()
+        self.last_print = 0.0
         self.tty = sys.stderr.isatty()
 
     def update(self, shards: int, samples: int) -> None:
         self.done += shards
+        self.done_here += shards
         self.samples += samples
-        if self.quiet:
+        now = time.time()
+        # A log file gets a line every few seconds, not one per shard.
+        if self.quiet or (not self.tty and now - self.last_print < 5.0 and self.done < self.total):
             return
-        dt = max(time.time() - self.t0, 1e-9)
+        self.last_print = now
+        dt = max(now - self.t0, 1e-9)
         rate = self.samples / dt
-        eta = (self.total - self.done) * dt / max(self.done, 1)
+        eta = (self.total - self.done) * dt / max(self.done_here, 1)
         line = (
             f"shard {self.done}/{self.total}  {self.samples:,} samples  {rate:,.0f} samples/s  "
             f"elapsed {dt / 60:.1f} min  ETA {eta / 60:.1f} min"
@@ -216,7 +222,8 @@ def branch(env, policy, store: WorldStore, slots: np.ndarray, commands: np.ndarr
     td_now = wp.to_torch(env.buf.touchdown)
     foot = td_now.argmax(1)
     rows = torch.arange(n, device=dev)
-    td_xy = wp.to_torch(env.sim.foot_pos)[rows, foot, :2].clone()
+    touchdown_pos = wp.to_torch(env.buf.touchdown_pos)
+    td_xy = touchdown_pos[rows, foot].clone()
     # Padding worlds (a short last batch) branch too, but nothing reads them.
     cmd = torch.as_tensor(commands[np.arange(n) % c], dtype=torch.float32)
     switch_commands(env, foot, td_xy, cmd)
@@ -224,7 +231,6 @@ def branch(env, policy, store: WorldStore, slots: np.ndarray, commands: np.ndarr
     b = env.buf
     touchdown, step_error = wp.to_torch(b.touchdown), wp.to_torch(b.step_error)
     terminated, time_out = wp.to_torch(b.terminated), wp.to_torch(b.time_out)
-    foot_pos = wp.to_torch(env.sim.foot_pos)
     labelled = torch.zeros(n, dtype=torch.bool, device=dev)
     fell = torch.zeros_like(labelled)
     lost = torch.zeros_like(labelled)
@@ -243,11 +249,11 @@ def branch(env, policy, store: WorldStore, slots: np.ndarray, commands: np.ndarr
         lost_now = pending & ~fell_now & (time_out > 0)
         new = pending & ~fell_now & ~lost_now & (touchdown[rows, foot] > 0)
         error = torch.where(new, step_error[rows, foot], error)
-        reached = torch.where(new[:, None], foot_pos[rows, foot, :2] - td_xy, reached)
+        reached = torch.where(new[:, None], touchdown_pos[rows, foot] - td_xy, reached)
         labelled |= new
         fell |= fell_now
         lost |= lost_now
-        if bool((labelled | fell | lost)[active].all()):
+        if bool((labelled | fell | lost | ~active).all()):
             break
     offset = rotate(reached.cpu().numpy(), -heading.cpu().numpy())
     k = s * c
@@ -259,8 +265,10 @@ def branch(env, policy, store: WorldStore, slots: np.ndarray, commands: np.ndarr
     )
 
 
-def shard_arrays(store: WorldStore, cfg: CollectCfg, cells: np.ndarray, slots, first_id: int, result: BranchResult, walk_step) -> dict:
-    """The shard of the states saved in ``slots`` and their branch results."""
+def shard_arrays(
+    store: WorldStore, cfg: CollectCfg, cells: np.ndarray, slots, state_id, result: BranchResult, walk_step
+) -> dict:
+    """The shard of the states saved in ``slots`` (global ids ``state_id``) and their branches."""
     g = cfg.grid
     s = len(slots)
     heading = store.slot("buf.heading", slots).cpu().numpy()
@@ -274,7 +282,7 @@ def shard_arrays(store: WorldStore, cfg: CollectCfg, cells: np.ndarray, slots, f
         return out.reshape((s, g.nx, g.ny) + per_cell.shape[2:])
 
     return {
-        "state_id": np.arange(first_id, first_id + s, dtype=np.int64),
+        "state_id": np.asarray(state_id, dtype=np.int64),
         "walker": np.asarray(slots, dtype=np.int64),
         "obs": store.slot("buf.policy_obs", slots).cpu().numpy().astype(np.float32),
         "critic_obs": store.slot("buf.critic_obs", slots).cpu().numpy().astype(np.float32),
@@ -296,6 +304,8 @@ def collect(cfg: CollectCfg) -> Manifest:
 
     if cfg.device is None:
         cfg.device = "cuda:0" if torch.cuda.is_available() else "cpu"
+    if Path(cfg.policy).suffix == ".onnx":
+        raise SystemExit("collect needs a batched policy: pass the training checkpoint or exported/policy.pt")
     if cfg.states_per_batch < 1 or cfg.num_states < 1 or cfg.switch_touchdown < 1:
         raise SystemExit("num_states, states_per_batch and switch_touchdown must be at least 1")
     cells = active_cells(cfg)
@@ -318,30 +328,45 @@ def collect(cfg: CollectCfg) -> Manifest:
     env = make_env(cfg, n)
     policy = load_policy(cfg.policy, device=env.device)
     store = WorldStore(env, policy)
+    # Compile the kernels and capture the step graph before the clock starts.
+    env.step(torch.zeros(n, env.num_actions, device=env.device))
     per_round = len(cells)
     # One gait cycle at the slowest clock, plus a margin for the touchdown's own step.
-    max_branch = int(math.ceil(env.cfg.clock.cycle_steps / min(cfg.walker_gamma))) + 3
+    max_branch = math.ceil(env.cfg.clock.cycle_steps / min(cfg.walker_gamma)) + 3
     meta = {"grid": cfg.grid.to_dict(), "cells": cells.tolist(), "collection": manifest.data["config_hash"]}
     startup = time.time() - progress.t0
     progress.t0 = t_start = time.time()
     written = 0
+    phase_s = {"walk_s": 0.0, "branch_s": 0.0}
     device_name = torch.cuda.get_device_name(env.device) if env.device.startswith("cuda") else "cpu"
     for round_index in sorted({s // per_round for s in todo}):
+        t0 = time.time()
         walked = walk(env, policy, store, cfg, round_index)
+        phase_s["walk_s"] += time.time() - t0
         if len(walked.slots) < n // 2:
-            print(f"\nround {round_index}: only {len(walked.slots)} of {n} walkers reached touchdown "
-                  f"{cfg.switch_touchdown} in {cfg.max_walk_steps} steps", file=sys.stderr)
+            print(
+                f"\nround {round_index}: only {len(walked.slots)} of {n} walkers reached touchdown "
+                f"{cfg.switch_touchdown} in {cfg.max_walk_steps} steps",
+                file=sys.stderr,
+            )
         for s in (s for s in todo if s // per_round == round_index):
             t0 = time.time()
             k = s % per_round
-            slots = walked.slots[k * r : (k + 1) * r]
-            # States beyond num_states in the last shard are not collected.
-            slots = slots[: max(0, cfg.num_states - s * r)]
+            # Shard s owns walkers k * r ... k * r + r - 1 of its round, so a walker that failed
+            # to reach its touchdown leaves a gap rather than shifting later shards onto walkers
+            # another shard already used. States past num_states are not collected.
+            block = np.arange(k * r, (k + 1) * r)
+            ids = s * r + np.arange(r)
+            keep = (walked.step[block] >= 0) & (ids < cfg.num_states)
+            slots, ids = block[keep], ids[keep]
             if len(slots):
                 result = branch(env, policy, store, slots, commands, max_branch)
+                phase_s["branch_s"] += time.time() - t0
             else:
-                result = BranchResult(np.zeros((0, len(cells))), np.zeros((0, len(cells)), bool), np.zeros((0, len(cells), 2)), 0)
-            arrays = shard_arrays(store, cfg, cells, slots, s * r, result, walked.step)
+                result = BranchResult(
+                    np.zeros((0, len(cells))), np.zeros((0, len(cells)), bool), np.zeros((0, len(cells), 2)), 0
+                )
+            arrays = shard_arrays(store, cfg, cells, slots, ids, result, walked.step)
             write_shard(cfg.out / shard_name(s), arrays, meta)
             manifest.add(s, arrays, seconds=time.time() - t0)
             written += 1
@@ -349,22 +374,23 @@ def collect(cfg: CollectCfg) -> Manifest:
             over_time = cfg.max_minutes is not None and (time.time() - t_start) / 60 > cfg.max_minutes
             if over_time or (cfg.max_new_shards is not None and written >= cfg.max_new_shards):
                 progress.close()
-                _record_rate(manifest, progress, device_name, startup)
+                _record_rate(manifest, progress, {"device": device_name, "worlds": n, "startup_s": startup, **phase_s})
                 return manifest
     progress.close()
-    _record_rate(manifest, progress, device_name, startup)
+    _record_rate(manifest, progress, {"device": device_name, "worlds": n, "startup_s": startup, **phase_s})
     return manifest
 
 
-def _record_rate(manifest: Manifest, progress: Progress, device_name: str, startup: float) -> None:
+def _record_rate(manifest: Manifest, progress: Progress, info: dict) -> None:
     runs = manifest.data.setdefault("runs", [])
     seconds = time.time() - progress.t0
-    runs.append({
-        "device": device_name,
-        "startup_s": round(startup, 2),
-        "seconds": round(seconds, 2),
-        "samples": progress.samples,
-        "samples_per_s": round(progress.samples / max(seconds, 1e-9), 1),
-    })
+    runs.append(
+        {
+            **{k: round(v, 2) if isinstance(v, float) else v for k, v in info.items()},
+            "seconds": round(seconds, 2),
+            "samples": progress.samples,
+            "samples_per_s": round(progress.samples / max(seconds, 1e-9), 1),
+        }
+    )
     manifest.data["totals"] = manifest.totals()
     manifest.save()

@@ -22,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -110,7 +111,7 @@ class Manifest:
         if path.is_file():
             try:
                 arrays, _ = read_shard(path)
-            except Exception:
+            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
                 return False
             self.add(index, arrays, seconds=float("nan"))
             return True
@@ -121,7 +122,7 @@ class Manifest:
         samples = np.isfinite(arrays["error"]) | arrays["fell"]
         self.shards[str(index)] = {
             "file": shard_name(index),
-            "states": int(len(arrays["state_id"])),
+            "states": len(arrays["state_id"]),
             "samples": int(samples.sum()),
             "fell": int(arrays["fell"].sum()),
             "seconds": seconds,

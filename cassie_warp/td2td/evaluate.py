@@ -9,6 +9,7 @@ horizontal speed at the switching touchdown (the paper: faster means a smaller s
 
 from __future__ import annotations
 
+import itertools
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -77,7 +78,7 @@ def score(model: TD2TDModel, data: TD2TDData, threshold: float = REACHABLE_ERROR
         "pred_reach": pred_reach,
         "iou": ious,
         "metrics": {
-            "states": int(len(data)),
+            "states": len(data),
             "samples": int(mask.sum()),
             "fell_fraction": float(data["fell"].sum() / max(mask.sum(), 1)),
             "mse": float(se.sum() / max(mask.sum(), 1)),
@@ -105,7 +106,14 @@ def _plt():
 def _draw_map(ax, grid: GridSpec, values: np.ndarray, title: str, threshold: float, vmax: float, command=None):
     # y (left) runs right-to-left so the map reads as seen from above, facing forward.
     im = ax.imshow(values, origin="lower", extent=grid.extent(), vmin=0.0, vmax=vmax, cmap="viridis", aspect="equal")
-    ax.contour(grid.y_centers(), grid.x_centers(), np.nan_to_num(values, nan=vmax), levels=[threshold], colors="w", linewidths=1.2)
+    ax.contour(
+        grid.y_centers(),
+        grid.x_centers(),
+        np.nan_to_num(values, nan=vmax),
+        levels=[threshold],
+        colors="w",
+        linewidths=1.2,
+    )
     ax.plot(0.0, 0.0, marker="x", color="r", ms=6)
     if command is not None:
         xy = polar_to_cartesian(command)
@@ -130,7 +138,10 @@ def plot_maps(grid: GridSpec, data: TD2TDData, res: dict, rows: np.ndarray, path
     for ax in axes[:, 0]:
         ax.set_ylabel("x (forward) [m]")
     fig.colorbar(im, ax=axes, shrink=0.6, label="step error [m]")
-    fig.suptitle(f"Step error of the next same-foot step; white: {threshold} m contour, x: stance foot, o: previous command", fontsize=10)
+    fig.suptitle(
+        f"Step error of the next same-foot step; white: {threshold} m contour, x: stance foot, o: previous command",
+        fontsize=10,
+    )
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
@@ -138,7 +149,7 @@ def plot_maps(grid: GridSpec, data: TD2TDData, res: dict, rows: np.ndarray, path
 def speed_bins(speed: np.ndarray, edges) -> tuple[np.ndarray, list[str]]:
     edges = np.asarray(edges, dtype=float)
     idx = np.clip(np.searchsorted(edges, speed, side="right") - 1, 0, len(edges) - 1)
-    names = [f"{a:.2f}-{b:.2f}" for a, b in zip(edges[:-1], edges[1:])] + [f">{edges[-1]:.2f}"]
+    names = [f"{a:.2f}-{b:.2f}" for a, b in itertools.pairwise(edges)] + [f">{edges[-1]:.2f}"]
     return idx, names
 
 
@@ -162,7 +173,7 @@ def plot_speed_box(sizes: dict[str, tuple[np.ndarray, np.ndarray]], edges, path:
                 label=name,
             )
         summary[name] = {
-            names[b]: {"n": int(len(groups[b])), "median_m2": float(np.median(groups[b])) if len(groups[b]) else None}
+            names[b]: {"n": len(groups[b]), "median_m2": float(np.median(groups[b])) if len(groups[b]) else None}
             for b in range(len(names))
         }
     _, names = speed_bins(np.zeros(1), edges)
@@ -180,7 +191,9 @@ def plot_speed_box(sizes: dict[str, tuple[np.ndarray, np.ndarray]], edges, path:
 def plot_per_cell(grid: GridSpec, per_cell: np.ndarray, path: Path) -> None:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(4.5, 4))
-    im = _draw_map(ax, grid, np.sqrt(per_cell), "per-cell RMSE [m]", threshold=np.inf, vmax=float(np.nanmax(np.sqrt(per_cell))))
+    im = _draw_map(
+        ax, grid, np.sqrt(per_cell), "per-cell RMSE [m]", threshold=np.inf, vmax=float(np.nanmax(np.sqrt(per_cell)))
+    )
     ax.set_ylabel("x (forward) [m]")
     fig.colorbar(im, ax=ax)
     fig.tight_layout()
@@ -237,5 +250,7 @@ def evaluate(cfg: EvalCfg) -> dict:
         "speed_bins": box,
     }
     atomic_write_json(out / "metrics.json", json.loads(json.dumps(metrics, default=float)))
-    np.savez_compressed(out / "per_cell.npz", per_cell_mse=res["per_cell_mse"], iou=res["iou"], state_id=part["state_id"])
+    np.savez_compressed(
+        out / "per_cell.npz", per_cell_mse=res["per_cell_mse"], iou=res["iou"], state_id=part["state_id"]
+    )
     return metrics

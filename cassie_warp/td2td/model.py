@@ -33,7 +33,9 @@ REACHABLE_ERROR = 0.15
 class TD2TDNet(nn.Module):
     """Raw observation (B, in_dim) -> predicted step error (B, nx, ny)."""
 
-    def __init__(self, nx: int, ny: int, in_dim: int = 42, hidden: int = 256, channels: tuple[int, ...] = (128, 64, 32)):
+    def __init__(
+        self, nx: int, ny: int, in_dim: int = 42, hidden: int = 256, channels: tuple[int, ...] = (128, 64, 32)
+    ):
         super().__init__()
         self.nx, self.ny, self.in_dim = nx, ny, in_dim
         self.hidden, self.channels = hidden, tuple(channels)
@@ -55,7 +57,13 @@ class TD2TDNet(nn.Module):
         self.up = nn.Sequential(*layers)
 
     def arch(self) -> dict:
-        return {"nx": self.nx, "ny": self.ny, "in_dim": self.in_dim, "hidden": self.hidden, "channels": list(self.channels)}
+        return {
+            "nx": self.nx,
+            "ny": self.ny,
+            "in_dim": self.in_dim,
+            "hidden": self.hidden,
+            "channels": list(self.channels),
+        }
 
     def set_normalisation(self, mean: np.ndarray, std: np.ndarray, min_std: float = 1e-2) -> None:
         """Constant inputs (std ~ 0, e.g. a fixed swing ratio) get ``min_std`` so that a value
@@ -95,8 +103,10 @@ class TD2TDModel:
         x = torch.as_tensor(np.asarray(states, dtype=np.float32) if as_numpy else states)
         single = x.dim() == 1
         x = x.reshape(-1, self.net.in_dim).to(self.device, torch.float32)
-        out = torch.cat([self.net(x[i : i + batch_size]) for i in range(0, len(x), batch_size)]) if len(x) else (
-            torch.zeros((0, *self.grid.shape), device=self.device)
+        out = (
+            torch.cat([self.net(x[i : i + batch_size]) for i in range(0, len(x), batch_size)])
+            if len(x)
+            else (torch.zeros((0, *self.grid.shape), device=self.device))
         )
         out = out.clamp_min(0.0)
         out = out[0] if single else out

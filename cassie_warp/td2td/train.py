@@ -139,7 +139,7 @@ def train(cfg: TrainCfg) -> Path:
     info = {
         "data": str(cfg.data),
         "collection": data.meta.get("collection"),
-        "states": {k: int(len(v)) for k, v in parts.items()},
+        "states": {k: len(v) for k, v in parts.items()},
         "train_cfg": json.loads(json.dumps(asdict(cfg), default=str)),
         "label": {"fall_error": cfg.fall_error, "error_clip": cfg.error_clip},
         "split": {"fractions": list(cfg.split), "seed": cfg.split_seed},
@@ -161,12 +161,16 @@ def train(cfg: TrainCfg) -> Path:
             se, count = se + loss.item() * n, count + n
         sched.step()
         val_mse = evaluate_loss(net, *val)
-        history.append({"epoch": epoch, "train_mse": se / max(count, 1.0), "val_mse": val_mse, "seconds": time.time() - t0})
+        history.append(
+            {"epoch": epoch, "train_mse": se / max(count, 1.0), "val_mse": val_mse, "seconds": time.time() - t0}
+        )
         if val_mse < best:
             best, best_epoch = val_mse, epoch
             TD2TDModel(net, g, {**info, "best_epoch": epoch, "val_mse": val_mse}).save(ckpt)
         if not cfg.quiet and (epoch == 1 or epoch % 10 == 0 or epoch == cfg.epochs):
-            print(f"epoch {epoch:4d}  train {history[-1]['train_mse']:.5f}  val {val_mse:.5f}  best {best:.5f} @ {best_epoch}")
+            print(
+                f"epoch {epoch:4d}  train {history[-1]['train_mse']:.5f}  val {val_mse:.5f}  best {best:.5f} @ {best_epoch}"
+            )
         if cfg.patience is not None and epoch - best_epoch >= cfg.patience:
             break
     model = TD2TDModel.load(ckpt, device=cfg.device)

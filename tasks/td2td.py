@@ -1,0 +1,71 @@
+"""TD2TD transition model: collect branching data, train the network, evaluate it, package it.
+
+    python tasks/td2td.py collect --policy runs/x/exported/policy.pt --out runs/td2td/data --num-states 1000
+    python tasks/td2td.py train --data runs/td2td/data --out runs/td2td/model
+    python tasks/td2td.py evaluate --model runs/td2td/model/td2td_model.pt --data runs/td2td/data --out runs/td2td/eval
+    python tasks/td2td.py package --model runs/td2td/model/td2td_model.pt --data runs/td2td/data --out assets/td2td
+    python tasks/td2td.py evaluate --model assets/td2td/td2td_model.pt --data assets/td2td/sample_shard.npz --split all
+
+An interrupted ``collect`` resumes where it stopped when run again with the same --out.
+See docs/td2td.md.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import tyro
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from cassie_warp.td2td.assets import PackageCfg
+from cassie_warp.td2td.collect import CollectCfg
+from cassie_warp.td2td.evaluate import EvalCfg
+from cassie_warp.td2td.train import TrainCfg
+
+Command = (
+    Annotated[CollectCfg, tyro.conf.subcommand("collect", description="Collect branching data with a walking policy.")]
+    | Annotated[TrainCfg, tyro.conf.subcommand("train", description="Train the TD2TD network on collected data.")]
+    | Annotated[
+        EvalCfg, tyro.conf.subcommand("evaluate", description="Score a model: MSE, reachable-set IoU, figures.")
+    ]
+    | Annotated[
+        PackageCfg, tyro.conf.subcommand("package", description="Copy a model and a sample shard into assets/.")
+    ]
+)
+
+
+def main(cmd) -> object:
+    import warp as wp
+
+    wp.config.quiet = True
+    if isinstance(cmd, CollectCfg):
+        from cassie_warp.td2td.collect import collect
+
+        manifest = collect(cmd)
+        result = {"out": str(cmd.out), **manifest.totals(), "last_run": (manifest.data.get("runs") or [None])[-1]}
+    elif isinstance(cmd, TrainCfg):
+        from cassie_warp.td2td.train import train
+
+        result = {"checkpoint": str(train(cmd))}
+    elif isinstance(cmd, EvalCfg):
+        from cassie_warp.td2td.evaluate import evaluate
+
+        metrics = evaluate(cmd)
+        result = {k: v for k, v in metrics.items() if k not in ("speed_bins", "grid")}
+    else:
+        from cassie_warp.td2td.assets import package
+
+        record = package(cmd)
+        result = {"out": str(cmd.out), "sample_states": record["sample_states"]}
+    print(json.dumps(result, indent=2, default=str))
+    return result
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Command))
