@@ -103,7 +103,13 @@ def parser() -> argparse.ArgumentParser:
         "--torque-speed-limit", action="store_true", help="motor torque-speed limit (robot.MOTOR_NO_LOAD_SPEED)"
     )
     g.add_argument("--threads", type=int, default=0, help="threads stepping MuJoCo (0: all CPUs)")
-    g.add_argument("--sweep", type=_sweep, help=f"PARAM=v1,v2,... over MuJoCo runs; PARAM in {','.join(SWEEPABLE)}")
+    g.add_argument(
+        "--sweep",
+        type=_sweep,
+        action="append",
+        default=[],
+        help=f"PARAM=v1,v2,...: a MuJoCo run per value (repeatable); PARAM in {','.join(SWEEPABLE)}",
+    )
     g = p.add_argument_group("verdict")
     g.add_argument("--max-fall-rate", type=float, default=0.0, help="nominal tests, each simulator")
     g.add_argument("--max-gap", type=float, default=0.03, help="|MuJoCo - Newton| mean step error per nominal test [m]")
@@ -188,8 +194,8 @@ def main(argv: list[str] | None = None, make_policy=None) -> int:
     for cfg in (mujoco_cfg, newton_cfg):
         cfg.seed = args.seed
     variants = [options]
-    if args.sweep is not None:
-        variants += [replace(options, **{SWEEPABLE[args.sweep[0]][0]: v}) for v in args.sweep[1]]
+    for name, values in args.sweep:
+        variants += [replace(options, **{SWEEPABLE[name][0]: v}) for v in values]
     try:
         # Bad values fail here, before any simulator is built.
         newton_cfg.validate()
@@ -244,13 +250,13 @@ def main(argv: list[str] | None = None, make_policy=None) -> int:
 
     rows, checks = report.compare(newton, mujoco_results, thresholds)
     sweep = []
-    if args.sweep is not None:
-        name, values = args.sweep
+    t0 = time.perf_counter()
+    for name, values in args.sweep:
         field = SWEEPABLE[name][0]
-        t0 = time.perf_counter()
         for value in values:
             print(f"sim2sim: sweep {name} = {value} ...", flush=True)
             sweep.append(report.sweep_row(name, value, run_mujoco(replace(options, **{field: value})), newton))
+    if args.sweep:
         timing["sweep_s"] = round(time.perf_counter() - t0, 1)
 
     ns = newton_cfg.sim

@@ -109,6 +109,7 @@ def sweep_row(param: str, value, mujoco: dict, newton: dict | None) -> dict:
             gaps[name] = None
     nominal = [r for r in mujoco.values() if r["nominal"]]
     nominal_gaps = [abs(gaps[r["test"]]) for r in nominal if gaps[r["test"]] is not None]
+    errors = [r["step_error_mean"] for r in nominal if r["step_error_mean"] is not None]
     return {
         "param": param,
         "value": value,
@@ -117,6 +118,7 @@ def sweep_row(param: str, value, mujoco: dict, newton: dict | None) -> dict:
         "push_falls": sum(r["falls"] for r in mujoco.values() if not r["nominal"]),
         "push_worlds": sum(r["worlds"] for r in mujoco.values() if not r["nominal"]),
         "max_abs_gap": max(nominal_gaps) if nominal_gaps else None,
+        "nominal_step_error": float(sum(errors) / len(errors)) if errors else None,
         "gaps": gaps,
         "mujoco": {k: _summary(v) for k, v in mujoco.items()},
     }
@@ -126,17 +128,14 @@ def sweep_table(rows: list[dict]) -> str:
     if not rows:
         return ""
     tests = list(rows[0]["gaps"])
-    head = (
-        f"| {rows[0]['param']} | nominal falls | push falls | max abs gap [m] | "
-        + " | ".join(f"gap {t} [m]" for t in tests)
-        + " |"
-    )
-    lines = [head, "|" + "---|" * (4 + len(tests))]
+    head = f"| {rows[0]['param']} | nominal falls | push falls | MuJoCo step error [m] | max abs gap [m] | "
+    lines = [head + " | ".join(f"gap {t} [m]" for t in tests) + " |", "|" + "---|" * (5 + len(tests))]
+    fmt = lambda v, spec: "-" if v is None else format(v, spec)
     for r in rows:
-        cells = ["-" if r["gaps"][t] is None else f"{r['gaps'][t]:+.3f}" for t in tests]
-        worst = "-" if r["max_abs_gap"] is None else f"{r['max_abs_gap']:.3f}"
+        cells = [fmt(r["gaps"][t], "+.3f") for t in tests]
         falls = f"{r['nominal_falls']}/{r['nominal_worlds']} | {r['push_falls']}/{r['push_worlds']}"
-        lines.append(f"| {r['value']} | {falls} | {worst} | " + " | ".join(cells) + " |")
+        errors = f"{fmt(r['nominal_step_error'], '.3f')} | {fmt(r['max_abs_gap'], '.3f')}"
+        lines.append(f"| {r['value']} | {falls} | {errors} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -159,8 +158,10 @@ def markdown_report(report: dict) -> str:
         from cassie_warp.sim2sim.model_diff import differences_table
 
         lines += ["", "## Newton's MuJoCo model vs ours", "", differences_table(report["model_differences"])]
-    if report.get("sweep"):
-        lines += ["", f"## Stress sweep: {report['sweep'][0]['param']}", "", sweep_table(report["sweep"])]
+    params = list(dict.fromkeys(r["param"] for r in report.get("sweep") or []))
+    for param in params:
+        rows = [r for r in report["sweep"] if r["param"] == param]
+        lines += ["", f"## Stress sweep: {param}", "", sweep_table(rows)]
     lines += ["", f"Wall clock: {report['timing']}."]
     return "\n".join(lines) + "\n"
 

@@ -113,7 +113,17 @@ def test_sweep_and_stress_flags(tmp_path):
     out = tmp_path / "sweep"
     argv = ["--policy", str(tmp_path / "unused.pt"), "--out", str(out), *QUICK, "--duration", "1"]
     argv += ["--tests", "in_place,push", "--push-time", "0.2"]
-    argv += ["--solver", "pgs", "--torque-delay", "4", "--torque-speed-limit", "--sweep", "friction=0.5,1.0"]
+    argv += [
+        "--solver",
+        "pgs",
+        "--torque-delay",
+        "4",
+        "--torque-speed-limit",
+        "--sweep",
+        "torque_delay=0",
+        "--sweep",
+        "friction=0.5,1.0",
+    ]
     code = sim2sim.main(argv, make_policy=lambda env: _ZeroPolicy())
     report = json.loads(out.with_suffix(".json").read_text())
     assert code == (0 if report["passed"] else 1)
@@ -124,10 +134,15 @@ def test_sweep_and_stress_flags(tmp_path):
         and opts["torque_delay"] == 4
         and opts["torque_speed_limit"]
     )
-    assert [r["value"] for r in report["sweep"]] == [0.5, 1.0]
-    assert all(r["param"] == "friction" and r["nominal_worlds"] == 1 and r["push_worlds"] == 4 for r in report["sweep"])
+    assert [(r["param"], r["value"]) for r in report["sweep"]] == [
+        ("torque_delay", 0),
+        ("friction", 0.5),
+        ("friction", 1.0),
+    ]
+    assert all(r["nominal_worlds"] == 1 and r["push_worlds"] == 4 for r in report["sweep"])
     assert report["mujoco"]["push 0.5 m/s"]["worlds"] == 4
-    assert "## Stress sweep: friction" in out.with_suffix(".md").read_text()
+    md = out.with_suffix(".md").read_text()
+    assert "## Stress sweep: friction" in md and "## Stress sweep: torque_delay" in md
     assert sim2sim.main([*argv[:-2], "--sweep", "timestep=0.0007"], make_policy=lambda env: _ZeroPolicy()) == 2
 
 
