@@ -40,11 +40,17 @@ class MujocoFootstepEnv(CassieFootstepEnv):
             super().__init__(cfg, device="cpu")
         finally:
             env_module.CassieSim = original
+        self._check_sim()
 
     def _make_sim(self, sim_cfg, num_worlds: int, device) -> MujocoCassieSim:
         return MujocoCassieSim(sim_cfg, num_worlds, self.mujoco_options)
 
+    def _check_sim(self) -> None:
+        if not isinstance(self.sim, MujocoCassieSim):
+            raise TypeError("CassieFootstepEnv no longer builds its simulator through cassie_warp.env.CassieSim")
+
     def _mj_body_id(self, name: str) -> int:
+        self._check_sim()
         return mujoco.mj_name2id(self.sim.model, mujoco.mjtObj.mjOBJ_BODY, name)
 
 
