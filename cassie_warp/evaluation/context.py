@@ -28,13 +28,17 @@ def _git_commit() -> str | None:
 
 def _versions() -> dict:
     import mujoco_warp
+    import newton
     import torch
     import warp as wp
 
-    import newton
-
-    return {"warp": wp.__version__, "newton": newton.__version__, "mujoco_warp": mujoco_warp.__version__,
-            "torch": torch.__version__, "python": sys.version.split()[0]}  # fmt: skip
+    return {
+        "warp": wp.__version__,
+        "newton": newton.__version__,
+        "mujoco_warp": mujoco_warp.__version__,
+        "torch": torch.__version__,
+        "python": sys.version.split()[0],
+    }
 
 
 def _jsonable(x):

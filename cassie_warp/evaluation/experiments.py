@@ -1,5 +1,5 @@
-"""The paper's simulation experiments: the constant-command sweep, random commands, and the
-hardware-style runs (constant step length, the varying sequence, one- and two-step maneuvers).
+"""The paper's simulation experiments, the constant-command sweep and random commands, and the
+helpers every experiment shares (touchdown windows, walking to constant commands).
 
 Each ``run_*`` builds one environment with one world per grid cell or trial (the random-command
 test builds one per gamma mode and range: those are global settings of the command stage), rolls
@@ -15,31 +15,22 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from cassie_warp.config import ClockCfg, CommandCfg
+from cassie_warp.config import CommandCfg
 from cassie_warp.evaluation import plots
 from cassie_warp.evaluation.context import Context
 from cassie_warp.evaluation.protocol import (
-    FOOT_NAMES,
     HIT_THRESHOLD,
     LEFT,
-    PAPER_HARDWARE,
     PAPER_RANDOM,
     RANDOM_GAMMA_MODES,
     RANDOM_RANGES,
-    SEQUENCE_LEFT,
-    SEQUENCE_RIGHT,
     first_full_index,
     grid_axes,
-    maneuver_directions,
-    maneuver_steps,
-    paper_sequence_steps,
     polar,
     ramp_tables,
-    step_schedule,
 )
 from cassie_warp.evaluation.runner import Touchdowns, make_env, rollout, steps_for, summary_stats
 
-CYCLE_STEPS = ClockCfg().cycle_steps
 GAMMA_MIN = CommandCfg().gamma[0]
 
 
@@ -67,14 +58,14 @@ def walk_constant(ctx: Context, commands, ramp_steps: int, settle: int, steps: i
     n = len(commands)
     first = first_full_index(ramp_steps)
     per_foot = first + (settle + steps + 1) // 2 + 1
-    max_steps = steps_for(2 * per_foot, CYCLE_STEPS)
+    max_steps = steps_for(ctx.settings, 2 * per_foot)
     env = make_env(ctx.settings, n, max_steps, mode="sequence", gamma_mode="fixed", **env_kw)
     env.set_sequence_commands(ramp_tables(commands, ramp_steps))
     env.set_constant_commands(np.zeros_like(commands) if ramp_steps > 0 else commands)
     if prepare is not None:
         prepare(env)
     env.reset()
-    roll = rollout(env, ctx.policy, min_touchdowns=2 * per_foot, max_steps=max_steps)
+    roll = rollout(env, ctx.policy, min_touchdowns=2 * per_foot, max_steps=max_steps, chunk=ctx.settings.sync_every)
     td = roll.touchdowns
     lengths = td.same_side_length()
     keep = window(td, first, settle, steps)
@@ -84,12 +75,15 @@ def walk_constant(ctx: Context, commands, ramp_steps: int, settle: int, steps: i
 def skipped_text(ramp_steps: int, settle: int, steps: int) -> str:
     first = first_full_index(ramp_steps)
     ramp = (
-        f"the reset's in-place step and a ramp of {ramp_steps} steps per foot up to the command "
-        f"({2 * first} touchdowns)"
+        f"the reset's in-place step and a ramp of {ramp_steps} step{'s' * (ramp_steps != 1)} per foot up to "
+        f"the command ({2 * first} touchdowns)"
         if ramp_steps
         else "nothing before the command (it starts at the reset)"
     )
-    return f"Skipped per world: {ramp}, then {settle} touchdowns at the command; recorded: the next {steps} touchdowns (both feet)."
+    return (
+        f"Skipped per world: {ramp}, then {settle} touchdowns at the command; "
+        f"recorded: the next {steps} touchdowns (both feet)."
+    )
 
 
 # ---------------------------------------------------------------------- constant-command sweep
@@ -140,8 +134,14 @@ def run_sweep(ctx: Context, cfg: SweepCfg) -> dict:
         "config": asdict(cfg),
         "skipped": skipped_text(cfg.ramp_steps, cfg.settle, cfg.steps),
         "summary": summary,
-        "grid": {"x": xs, "y": ys, "command": commands.reshape(*shape, 2), "mean_error": mean.reshape(shape),
-                 "count": count.reshape(shape), "fell": roll.fell.reshape(shape)},  # fmt: skip
+        "grid": {
+            "x": xs,
+            "y": ys,
+            "command": commands.reshape(*shape, 2),
+            "mean_error": mean.reshape(shape),
+            "count": count.reshape(shape),
+            "fell": roll.fell.reshape(shape),
+        },
         "fall_step": roll.fall_step,
         "touchdowns": td.to_json(),
     }
@@ -172,8 +172,13 @@ def random_test_commands(gamma_mode: str, range_index: int, min_increment: float
     """CommandCfg settings of one random-command test: the environment's random-increment sampler
     with one of the paper's ranges, and one of its step-frequency rules."""
     _, d_length, d_angle = RANDOM_RANGES[range_index]
-    return {"mode": "random_increment", "gamma_mode": gamma_mode, "increment_length": d_length,
-            "increment_angle": math.radians(d_angle), "min_increment": min_increment}  # fmt: skip
+    return {
+        "mode": "random_increment",
+        "gamma_mode": gamma_mode,
+        "increment_length": d_length,
+        "increment_angle": math.radians(d_angle),
+        "min_increment": min_increment,
+    }
 
 
 def run_random(ctx: Context, cfg: RandomCfg) -> dict:
@@ -183,20 +188,34 @@ def run_random(ctx: Context, cfg: RandomCfg) -> dict:
     for gamma_mode in cfg.gamma_modes:
         for r in cfg.ranges:
             label, d_length, d_angle = RANDOM_RANGES[r]
-            max_steps = steps_for(need + 2, CYCLE_STEPS, 1.0 if gamma_mode == "fixed" else GAMMA_MIN)
-            env = make_env(ctx.settings, cfg.worlds, max_steps, **random_test_commands(gamma_mode, r, cfg.min_increment))
+            max_steps = steps_for(ctx.settings, need + 2, 1.0 if gamma_mode == "fixed" else GAMMA_MIN)
+            env = make_env(
+                ctx.settings, cfg.worlds, max_steps, **random_test_commands(gamma_mode, r, cfg.min_increment)
+            )
             env.set_constant_commands(np.tile([cfg.initial_length, 0.0], (cfg.worlds, 1)))
             env.reset()
-            roll = rollout(env, ctx.policy, min_touchdowns=need, max_steps=max_steps)
+            roll = rollout(env, ctx.policy, min_touchdowns=need, max_steps=max_steps, chunk=ctx.settings.sync_every)
             td = roll.touchdowns.select(window(roll.touchdowns, 0, cfg.settle, cfg.footsteps))
             stats = summary_stats(td.error)
             paper = PAPER_RANDOM.get(gamma_mode, [None] * 4)[r]
-            per_world = [float(td.error[td.world == w].mean()) if (td.world == w).any() else None for w in range(cfg.worlds)]
-            tests.append({
-                "gamma_mode": gamma_mode, "range": label, "range_index": r, "increment_length": d_length,
-                "increment_angle_deg": d_angle, "stats": stats, "paper": paper, "falls": int(roll.fell.sum()),
-                "steps_run": roll.steps, "per_world_mean": per_world, "touchdowns": td.to_json(),
-            })  # fmt: skip
+            per_world = [
+                float(td.error[td.world == w].mean()) if (td.world == w).any() else None for w in range(cfg.worlds)
+            ]
+            tests.append(
+                {
+                    "gamma_mode": gamma_mode,
+                    "range": label,
+                    "range_index": r,
+                    "increment_length": d_length,
+                    "increment_angle_deg": d_angle,
+                    "stats": stats,
+                    "paper": paper,
+                    "falls": int(roll.fell.sum()),
+                    "steps_run": roll.steps,
+                    "per_world_mean": per_world,
+                    "touchdowns": td.to_json(),
+                }
+            )
             table.setdefault(gamma_mode, {})[label] = {"mean": stats["mean"], "std": stats["std"], "paper": paper}
             if meta is None:
                 meta = ctx.meta("random", env, 0.0)
@@ -212,185 +231,4 @@ def run_random(ctx: Context, cfg: RandomCfg) -> dict:
         "tests": tests,
     }
     ctx.write("random", payload, fig)
-    return payload
-
-
-# ---------------------------------------------------------------------- constant step length
-@dataclass
-class ConstantCfg:
-    lengths: tuple[float, ...] = (0.3, 0.5, 0.8)
-    """Commanded same-side step lengths, straight ahead [m]."""
-    repeats: int = 4
-    """Worlds per length (different initial joint noise and heading)."""
-    steps: int = 50
-    """Touchdowns (both feet) measured per world."""
-    ramp_steps: int = 3
-    settle: int = 2
-
-
-def run_constant(ctx: Context, cfg: ConstantCfg) -> dict:
-    t0 = time.perf_counter()
-    lengths = np.repeat(np.asarray(cfg.lengths, dtype=float), cfg.repeats)
-    commands = np.stack([lengths, np.zeros_like(lengths)], axis=1)
-    env, roll, td, measured = walk_constant(ctx, commands, cfg.ramp_steps, cfg.settle, cfg.steps)
-    rows = []
-    for k, target in enumerate(cfg.lengths):
-        mask = (td.world // cfg.repeats) == k
-        rows.append({
-            "target": target, "measured": summary_stats(measured[mask]), "error": summary_stats(td.error[mask]),
-            "paper_hardware": PAPER_HARDWARE.get(round(target, 3)),
-            "falls": int(roll.fell[k * cfg.repeats : (k + 1) * cfg.repeats].sum()),
-        })  # fmt: skip
-    fig = plots.constant_lengths(cfg.lengths, [measured[(td.world // cfg.repeats) == k] for k in range(len(cfg.lengths))], PAPER_HARDWARE)
-    payload = {
-        "meta": ctx.meta("constant", env, time.perf_counter() - t0, steps_run=roll.steps),
-        "config": asdict(cfg),
-        "skipped": skipped_text(cfg.ramp_steps, cfg.settle, cfg.steps),
-        "summary": {"rows": rows},
-        "same_side_length": measured,
-        "fall_step": roll.fall_step,
-        "touchdowns": td.to_json(),
-    }
-    ctx.write("constant", payload, fig)
-    return payload
-
-
-# ---------------------------------------------------------------------- scheduled steps
-def run_schedules(ctx: Context, schedules: list, lead_in: int, tail: int):
-    """Roll out one world per (foot, command) step list; each world's steps land on consecutive
-    touchdowns after ``lead_in`` cycles in place, followed by stepping in place."""
-    built = [step_schedule(s, lead_in) for s in schedules]
-    length = max(t.shape[1] for t, _ in built)
-    tables = np.zeros((len(built), 2, length, 2), np.float32)
-    for w, (t, _) in enumerate(built):
-        tables[w, :, : t.shape[1]] = t
-    need = max(s[-1] for _, s in built) + 1 + 2 * tail
-    max_steps = steps_for(need, CYCLE_STEPS)
-    env = make_env(ctx.settings, len(built), max_steps, mode="sequence", gamma_mode="fixed")
-    env.set_sequence_commands(tables)
-    env.set_constant_commands(np.zeros((len(built), 2)))
-    env.reset()
-    roll = rollout(env, ctx.policy, min_touchdowns=need, max_steps=max_steps)
-    return env, roll, [s for _, s in built]
-
-
-def heading_offsets(roll, td: Touchdowns, mask: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Target and touchdown of the masked records relative to ``origin`` (one world-frame point per
-    record), rotated into the world's starting heading frame (x forward, y left)."""
-    h = roll.start_heading[td.world[mask]]
-    c, s = np.cos(h), np.sin(h)
-    out = []
-    for p in (td.target[mask], td.position[mask]):
-        d = p - origin
-        out.append(np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1))
-    return out[0], out[1]
-
-
-@dataclass
-class SequenceCfg:
-    left: tuple[float, ...] = SEQUENCE_LEFT
-    """Left foot's step lengths [m], walked straight ahead."""
-    right: tuple[float, ...] = SEQUENCE_RIGHT
-    """Right foot's step lengths [m]; the left foot steps first."""
-    lead_in: int = 3
-    """Gait cycles of stepping in place before the sequence."""
-    tail: int = 4
-    """Touchdowns per foot of stepping in place after it."""
-    repeats: int = 4
-    """Worlds (different initial joint noise and heading)."""
-
-
-def _previous_position(td: Touchdowns, mask: np.ndarray) -> np.ndarray:
-    """Position of each masked record's foot at its previous touchdown (NaN if none)."""
-    out = np.full((int(mask.sum()), 2), np.nan)
-    for i, j in enumerate(np.flatnonzero(mask)):
-        prev = np.flatnonzero((td.world == td.world[j]) & (td.foot == td.foot[j]) & (td.index == td.index[j] - 1))
-        if len(prev):
-            out[i] = td.position[prev[0]]
-    return out
-
-
-def run_sequence(ctx: Context, cfg: SequenceCfg) -> dict:
-    t0 = time.perf_counter()
-    steps = paper_sequence_steps(cfg.left, cfg.right)
-    env, roll, slot_lists = run_schedules(ctx, [steps] * cfg.repeats, cfg.lead_in, cfg.tail)
-    slots, td = slot_lists[0], roll.touchdowns
-    lengths, slot = td.same_side_length(), slot_of(td)
-    rows = []
-    for i, (s, (foot, command)) in enumerate(zip(slots, steps)):
-        m = slot == s
-        rows.append({"step": i + 1, "foot": FOOT_NAMES[foot], "commanded": command[0], "measured": summary_stats(lengths[m]),
-                     "error": summary_stats(td.error[m]), "worlds": int(m.sum())})  # fmt: skip
-    before = (slot >= 2) & (slot < slots[0])
-    after = (slot > slots[-1]) & (slot <= slots[-1] + 2 * cfg.tail)
-    travel = {}
-    for foot in (0, 1):
-        moving = [s for s, (f, _) in zip(slots, steps) if f == foot]
-        per_world = []
-        for w in range(cfg.repeats):
-            ends = [td.position[(td.world == w) & (slot == s)] for s in (moving[0] - 2, moving[-1])]
-            if all(len(e) for e in ends):
-                per_world.append(float(np.linalg.norm(ends[1][0] - ends[0][0])))
-        commanded = float(sum(c[0] for f, c in steps if f == foot))
-        travel[FOOT_NAMES[foot]] = {"commanded": commanded, "measured": summary_stats(per_world)}
-    origin = roll.start_feet.mean(axis=1)
-    shown = (td.world == 0) & (slot >= 2) & (slot <= slots[-1] + 2 * cfg.tail)
-    target, position = heading_offsets(roll, td, shown, origin[td.world[shown]])
-    fig = plots.footprints(target, position, td.foot[shown], td.command[shown, 0], "Varying sequence (world 0)")
-    payload = {
-        "meta": ctx.meta("sequence", env, time.perf_counter() - t0, steps_run=roll.steps),
-        "config": asdict(cfg),
-        "schedule": {"steps": [[FOOT_NAMES[f], c] for f, c in steps], "slots": slots},
-        "summary": {"rows": rows, "in_place_before": summary_stats(td.error[before]),
-                    "in_place_after": summary_stats(td.error[after]), "travel": travel, "falls": int(roll.fell.sum())},  # fmt: skip
-        "fall_step": roll.fall_step,
-        "touchdowns": td.to_json(),
-    }
-    ctx.write("sequence", payload, fig)
-    return payload
-
-
-@dataclass
-class ManeuverCfg:
-    length: float = 0.4
-    """Length of the commanded step [m]."""
-    directions: int = 8
-    """Directions, evenly spaced from straight ahead."""
-    step_counts: tuple[int, ...] = (1, 2)
-    """1: only the foot on the side of the motion steps; 2: the other foot follows."""
-    lead_in: int = 3
-    tail: int = 3
-    repeats: int = 1
-
-
-def run_maneuvers(ctx: Context, cfg: ManeuverCfg) -> dict:
-    t0 = time.perf_counter()
-    trials = [(d, c, r) for d in maneuver_directions(cfg.directions) for c in cfg.step_counts for r in range(cfg.repeats)]
-    schedules = [maneuver_steps(d, cfg.length, c) for d, c, _ in trials]
-    env, roll, slot_lists = run_schedules(ctx, schedules, cfg.lead_in, cfg.tail)
-    td = roll.touchdowns
-    slot = slot_of(td)
-    rows, offsets = [], {c: ([], [], []) for c in cfg.step_counts}
-    for w, ((d, c, r), slots) in enumerate(zip(trials, slot_lists)):
-        mine = td.world == w
-        errors = [float(td.error[mine & (slot == s)][0]) if (mine & (slot == s)).any() else None for s in slots]
-        after = mine & (slot > slots[-1]) & (slot <= slots[-1] + 2 * cfg.tail)
-        rows.append({"direction_deg": d, "steps": c, "repeat": r, "errors": errors,
-                     "in_place_after": summary_stats(td.error[after]), "fell": bool(roll.fell[w])})  # fmt: skip
-        m = mine & (slot == slots[0])
-        if m.any():
-            target, position = heading_offsets(roll, td, m, _previous_position(td, m))
-            offsets[c][0].append(target[0])
-            offsets[c][1].append(position[0])
-            offsets[c][2].append(d)
-    fig = plots.maneuvers({c: tuple(np.asarray(v) for v in o) for c, o in offsets.items()}, cfg.length)
-    first = [row["errors"][0] for row in rows if row["errors"][0] is not None]
-    payload = {
-        "meta": ctx.meta("maneuvers", env, time.perf_counter() - t0, steps_run=roll.steps),
-        "config": asdict(cfg),
-        "summary": {"rows": rows, "first_step_error": summary_stats(first), "falls": int(roll.fell.sum()), "trials": len(trials)},
-        "fall_step": roll.fall_step,
-        "touchdowns": td.to_json(),
-    }
-    ctx.write("maneuvers", payload, fig)
     return payload

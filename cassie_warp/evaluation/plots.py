@@ -6,8 +6,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 FOOT_COLORS = ("tab:blue", "tab:red")
 FOOT_LABELS = ("left", "right")
@@ -22,7 +22,7 @@ def _edges(c: np.ndarray) -> np.ndarray:
 
 def sweep_heatmap(xs, ys, mean, incomplete, threshold: float, vmax: float = 0.4, length_max: float = 0.8):
     """Mean step error per commanded same-side offset, seen from above: forward up, left on the left."""
-    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    fig, ax = plt.subplots(figsize=(7.5, 4.8), layout="constrained")
     data = np.ma.masked_invalid(mean)
     mesh = ax.pcolormesh(_edges(ys), _edges(xs), data, cmap="viridis", vmin=0.0, vmax=vmax, shading="flat")
     fig.colorbar(mesh, ax=ax, extend="max", label="mean step error [m]")
@@ -30,7 +30,9 @@ def sweep_heatmap(xs, ys, mean, incomplete, threshold: float, vmax: float = 0.4,
         ax.contour(ys, xs, np.nan_to_num(mean, nan=vmax), levels=[threshold], colors="white", linewidths=1.2)
     bad = np.argwhere(incomplete)
     if len(bad):
-        ax.scatter(ys[bad[:, 1]], xs[bad[:, 0]], marker="x", color="red", s=14, label="fell before its steps were recorded")
+        ax.scatter(
+            ys[bad[:, 1]], xs[bad[:, 0]], marker="x", color="red", s=14, label="fell before its steps were recorded"
+        )
         ax.legend(loc="lower left", fontsize=7)
     t = np.linspace(-np.pi / 2, np.pi / 2, 200)
     ax.plot(length_max * np.sin(t), length_max * np.cos(t), "w--", linewidth=0.8)
@@ -48,7 +50,7 @@ def random_bars(tests: list[dict]):
     """Mean +- std step error per increment range and gamma mode, next to the paper's."""
     ranges = list(dict.fromkeys(t["range"] for t in tests))
     modes = list(dict.fromkeys(t["gamma_mode"] for t in tests))
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = plt.subplots(figsize=(8, 4), layout="constrained")
     width = 0.8 / max(len(modes), 1)
     for i, mode in enumerate(modes):
         for j, label in enumerate(ranges):
@@ -56,11 +58,25 @@ def random_bars(tests: list[dict]):
             if t is None or t["stats"]["mean"] is None:
                 continue
             x = j + (i - 0.5 * (len(modes) - 1)) * width
-            ax.bar(x, t["stats"]["mean"], width * 0.9, yerr=t["stats"]["std"], color=f"C{i}", capsize=2,
-                   label=mode if j == 0 else None)  # fmt: skip
+            ax.bar(
+                x,
+                t["stats"]["mean"],
+                width * 0.9,
+                yerr=t["stats"]["std"],
+                color=f"C{i}",
+                capsize=2,
+                label=mode if j == 0 else None,
+            )
             if t["paper"] is not None:
-                ax.errorbar(x, t["paper"][0], yerr=t["paper"][1], fmt="kD", markersize=4, capsize=2,
-                            label="paper" if i == 0 and j == 0 else None)  # fmt: skip
+                ax.errorbar(
+                    x + 0.3 * width,
+                    t["paper"][0],
+                    yerr=t["paper"][1],
+                    fmt="kD",
+                    markersize=4,
+                    capsize=2,
+                    label="paper" if i == 0 and j == 0 else None,
+                )
     ax.set_xticks(range(len(ranges)), ranges)
     ax.set_xlabel("range of the increment dU")
     ax.set_ylabel("step error [m]")
@@ -70,7 +86,7 @@ def random_bars(tests: list[dict]):
 
 
 def constant_lengths(targets, measured: list[np.ndarray], paper: dict):
-    fig, ax = plt.subplots(figsize=(5, 4))
+    fig, ax = plt.subplots(figsize=(5, 4), layout="constrained")
     data = [m[np.isfinite(m)] if len(m) else np.zeros(0) for m in measured]
     shown = [i for i, d in enumerate(data) if len(d)]
     if shown:
@@ -91,22 +107,37 @@ def constant_lengths(targets, measured: list[np.ndarray], paper: dict):
 
 def footprints(target, position, foot, commanded, title: str):
     """Top-down targets (hollow) and clock touchdowns (filled), heading frame, x forward."""
-    fig, ax = plt.subplots(figsize=(9, 3.5))
+    fig, ax = plt.subplots(figsize=(9, 4), layout="constrained")
     for f in (0, 1):
         m = foot == f
-        ax.scatter(target[m, 0], target[m, 1], facecolors="none", edgecolors=FOOT_COLORS[f], s=60,
-                   label=f"{FOOT_LABELS[f]} target")  # fmt: skip
+        ax.scatter(
+            target[m, 0],
+            target[m, 1],
+            facecolors="none",
+            edgecolors=FOOT_COLORS[f],
+            s=60,
+            label=f"{FOOT_LABELS[f]} target",
+        )
         ax.scatter(position[m, 0], position[m, 1], color=FOOT_COLORS[f], s=18, label=f"{FOOT_LABELS[f]} touchdown")
         for tp, p, c in zip(target[m], position[m], commanded[m]):
             ax.plot([tp[0], p[0]], [tp[1], p[1]], color=FOOT_COLORS[f], linewidth=0.6)
             if c > 1e-3:
-                ax.annotate(f"{c:.1f}", tp, textcoords="offset points", xytext=(0, 7 if f == 0 else -12), fontsize=7,
-                            color=FOOT_COLORS[f], ha="center")  # fmt: skip
+                ax.annotate(
+                    f"{c:.1f}",
+                    tp,
+                    textcoords="offset points",
+                    xytext=(0, 7 if f == 0 else -12),
+                    fontsize=7,
+                    color=FOOT_COLORS[f],
+                    ha="center",
+                )
     ax.set_aspect("equal")
+    points = np.concatenate([target, position]) if len(target) else np.zeros((1, 2))
+    ax.set_ylim(min(-0.4, points[:, 1].min() - 0.1), max(0.4, points[:, 1].max() + 0.1))
     ax.set_xlabel("forward [m]")
     ax.set_ylabel("left [m]")
     ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7, ncol=4, loc="upper left")
+    ax.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.18))
     return fig
 
 
@@ -114,7 +145,9 @@ def maneuvers(offsets: dict, length: float):
     """Per step count: the first commanded step's target and actual touchdown, relative to that
     foot's previous touchdown, for every direction."""
     counts = sorted(offsets)
-    fig, axes = plt.subplots(1, max(len(counts), 1), figsize=(4.2 * max(len(counts), 1), 4), squeeze=False)
+    fig, axes = plt.subplots(
+        1, max(len(counts), 1), figsize=(4.2 * max(len(counts), 1), 4), squeeze=False, layout="constrained"
+    )
     t = np.linspace(0, 2 * np.pi, 200)
     for ax, c in zip(axes[0], counts):
         target, position, _ = offsets[c]
@@ -134,13 +167,20 @@ def maneuvers(offsets: dict, length: float):
 
 
 def push_survival(rows: list[dict], walk_lengths, directions):
-    fig, axes = plt.subplots(1, len(walk_lengths), figsize=(4.5 * len(walk_lengths), 3.6), squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(walk_lengths), figsize=(4.5 * len(walk_lengths), 3.6), squeeze=False, layout="constrained"
+    )
     for ax, wl in zip(axes[0], walk_lengths):
         mine = [r for r in rows if r["walk_length"] == wl]
         v = [r["speed"] for r in mine]
         for k, d in enumerate(directions):
-            ax.plot(v, [np.nan if r["by_direction"][str(d)] is None else r["by_direction"][str(d)] for r in mine],
-                    color=plt.cm.hsv(k / max(len(directions), 1)), linewidth=0.8, label=f"{d:.0f}°")  # fmt: skip
+            ax.plot(
+                v,
+                [np.nan if r["by_direction"][str(d)] is None else r["by_direction"][str(d)] for r in mine],
+                color=plt.cm.hsv(k / max(len(directions), 1)),
+                linewidth=0.8,
+                label=f"{d:.0f}°",
+            )
         ax.plot(v, [np.nan if r["survival"] is None else r["survival"] for r in mine], "k-o", linewidth=2, label="all")
         ax.set_ylim(-0.05, 1.05)
         ax.set_xlabel("pelvis velocity change [m/s]")
@@ -151,7 +191,7 @@ def push_survival(rows: list[dict], walk_lengths, directions):
 
 
 def terrain(rows: list[dict]):
-    fig, (a, b) = plt.subplots(1, 2, figsize=(8.5, 3.4))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(8.5, 3.4), layout="constrained")
     h = [r["max_height"] for r in rows]
     a.plot(h, [r["survival"] for r in rows], "k-o")
     a.set_ylim(-0.05, 1.05)

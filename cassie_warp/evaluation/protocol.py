@@ -20,9 +20,10 @@ FOOT_NAMES = ("left", "right")
 
 TOUCHDOWN_MEASUREMENT = (
     "Touchdown position: the foot-centre point of each foot body (`robot.FOOT_CENTER`, the midpoint "
-    "of the foot capsule's toe and heel ends), in world coordinates, taken at the end of the policy "
-    "step in which that leg's clock phase wraps past 1 (the clock touchdown; contact forces play no "
-    "part), projected onto the ground plane (x, y). Step error: the Euclidean distance in the ground "
+    "of the foot capsule's toe and heel ends), in world coordinates, taken after the last physics "
+    "substep of the policy step in which that leg's clock phase wraps past 1 (the clock touchdown; "
+    "contact forces play no part), projected onto the ground plane (x, y) "
+    "(`env.buf.touchdown_pos`). Step error: the Euclidean distance in the ground "
     "plane between that point and the foot's target, which was set at the foot's previous clock "
     "touchdown as that touchdown's position plus the command's offset "
     "(`kernels/commands.py: clock_and_commands`). Same-side step length: the ground-plane distance "

@@ -47,11 +47,25 @@ def sweep_section(d: dict) -> list[str]:
     s, c = d["summary"], d["config"]
     lines = ["## Constant commands (step-error map)", ""]
     lines += _table(
-        ["grid", "cells", "share of cells < 0.1 m", "share < 0.1 m of cells that kept walking", "mean of cell means [m]", "cells that fell"],
-        [[f"X {c['x_min']}–{c['x_max']} m, Y ±{c['y_max']} m, {c['spacing']} m", s["cells"], pct(s["share_below_0.1m"]),
-          pct(s["share_below_0.1m_of_complete"]), "–" if s["mean_of_cell_means"] is None else f"{s['mean_of_cell_means']:.3f}",
-          s["cells_fell"]]],
-    )  # fmt: skip
+        [
+            "grid",
+            "cells",
+            "share of cells < 0.1 m",
+            "share < 0.1 m of cells that kept walking",
+            "mean of cell means [m]",
+            "cells that fell",
+        ],
+        [
+            [
+                f"X {c['x_min']}–{c['x_max']} m, Y ±{c['y_max']} m, {c['spacing']} m",
+                s["cells"],
+                pct(s["share_below_0.1m"]),
+                pct(s["share_below_0.1m_of_complete"]),
+                "–" if s["mean_of_cell_means"] is None else f"{s['mean_of_cell_means']:.3f}",
+                s["cells_fell"],
+            ]
+        ],
+    )
     lines += ["", d["skipped"], "Paper: the majority of cells below 0.1 m.", ""]
     return lines + _files("sweep", d)
 
@@ -66,9 +80,28 @@ def random_section(d: dict) -> list[str]:
         rows.append([f"{mode.capitalize()} (ours)"] + [pm(cells.get(label)) for label in labels])
         if mode in PAPER_RANDOM:
             rows.append([f"{mode.capitalize()} (paper)"] + [pm(p) for p in PAPER_RANDOM[mode]])
-    lines += _table(["γ \\ ΔU [m]"] + labels, rows)
-    lines += ["", f"Step error mean ± std [m], pooled over {c['worlds']} worlds × {c['footsteps']} footsteps per test "
-              f"(|ΔU| < {c['min_increment']} m redrawn). {d['skipped']}", ""]  # fmt: skip
+    goal_row = ["Goal: every row ≤ paper Heuristic"]
+    for k, label in enumerate(labels):
+        means = [
+            table[m][label]["mean"]
+            for m in c["gamma_modes"]
+            if label in table.get(m, {}) and table[m][label]["mean"] is not None
+        ]
+        goal = PAPER_RANDOM["heuristic"][k][0]
+        if not means:
+            goal_row.append("–")
+        else:
+            worst = max(means)
+            verdict = "met" if worst <= goal + 0.005 else f"not met, worst {worst:.2f} (+{worst - goal:.2f})"
+            goal_row.append(f"≤ {goal:.2f}: {verdict}")
+    lines += _table(["γ \\ ΔU [m]"] + labels, rows + [goal_row])
+    lines += [
+        "",
+        f"Step error mean ± std [m], pooled over {c['worlds']} worlds × {c['footsteps']} footsteps per test "
+        f"(|ΔU| < {c['min_increment']} m redrawn; every test starts from U = ({c['initial_length']} m, 0) and "
+        f"draws its increments from the same seed). {d['skipped']}",
+        "",
+    ]
     return lines + _files("random", d)
 
 
@@ -77,13 +110,19 @@ def constant_section(d: dict) -> list[str]:
     lines = ["## Constant step length (hardware-style)", ""]
     lines += _table(
         ["target [m]"] + [f"{r['target']}" for r in rows],
-        [["measured, simulation [m]"] + [pm(r["measured"]) for r in rows],
-         ["measured, paper hardware [m]"] + [pm(r["paper_hardware"]) for r in rows],
-         ["step error, simulation [m]"] + [pm(r["error"]) for r in rows],
-         ["falls"] + [r["falls"] for r in rows]],
-    )  # fmt: skip
+        [
+            ["measured, simulation [m]"] + [pm(r["measured"]) for r in rows],
+            ["measured, paper hardware [m]"] + [pm(r["paper_hardware"]) for r in rows],
+            ["step error, simulation [m]"] + [pm(r["error"]) for r in rows],
+            ["falls"] + [r["falls"] for r in rows],
+        ],
+    )
     c = d["config"]
-    lines += ["", f"Same-side step length over {c['steps']} touchdowns × {c['repeats']} worlds per target. {d['skipped']}", ""]
+    lines += [
+        "",
+        f"Same-side step length over {c['steps']} touchdowns × {c['repeats']} worlds per target. {d['skipped']}",
+        "",
+    ]
     return lines + _files("constant", d)
 
 
@@ -95,10 +134,14 @@ def sequence_section(d: dict) -> list[str]:
         [[r["step"], r["foot"], r["commanded"], pm(r["measured"]), pm(r["error"])] for r in s["rows"]],
     )
     t = s["travel"]
-    lines += ["", "Total travel of each foot over the sequence: "
-              + "; ".join(f"{k} commanded {v['commanded']:.1f} m, measured {pm(v['measured'])} m" for k, v in t.items())
-              + f". Stepping in place: error {pm(s['in_place_before'])} m before, {pm(s['in_place_after'])} m after. "
-              f"Falls: {s['falls']}.", ""]  # fmt: skip
+    lines += [
+        "",
+        "Total travel of each foot over the sequence: "
+        + "; ".join(f"{k} commanded {v['commanded']:.1f} m, measured {pm(v['measured'])} m" for k, v in t.items())
+        + f". Stepping in place: error {pm(s['in_place_before'])} m before, {pm(s['in_place_after'])} m after. "
+        f"Falls: {s['falls']}.",
+        "",
+    ]
     return lines + _files("sequence", d)
 
 
@@ -108,10 +151,16 @@ def maneuvers_section(d: dict) -> list[str]:
     rows = []
     for r in s["rows"]:
         errors = ", ".join("–" if e is None else f"{e:.2f}" for e in r["errors"])
-        rows.append([f"{r['direction_deg']:.0f}°", r["steps"], errors, pm(r["in_place_after"]), "yes" if r["fell"] else "no"])
+        rows.append(
+            [f"{r['direction_deg']:.0f}°", r["steps"], errors, pm(r["in_place_after"]), "yes" if r["fell"] else "no"]
+        )
     lines += _table(["direction", "steps", "step errors [m]", "in place after [m]", "fell"], rows)
-    lines += ["", f"Commanded step {d['config']['length']} m (0° straight ahead, 90° to the left). "
-              f"First step error over all trials: {pm(s['first_step_error'])} m; falls {s['falls']} of {s['trials']}.", ""]  # fmt: skip
+    lines += [
+        "",
+        f"Commanded step {d['config']['length']} m (0° straight ahead, 90° to the left). "
+        f"First step error over all trials: {pm(s['first_step_error'])} m; falls {s['falls']} of {s['trials']}.",
+        "",
+    ]
     return lines + _files("maneuvers", d)
 
 
@@ -122,10 +171,16 @@ def push_section(d: dict) -> list[str]:
     rows = []
     for v in c["speeds"]:
         mine = {r["walk_length"]: r for r in s["rows"] if r["speed"] == v}
-        rows.append([v, f"{v * s['robot_mass_kg']:.0f}"] + [pct(mine[w]["survival"]) if w in mine else "–" for w in walks])
+        rows.append(
+            [v, f"{v * s['robot_mass_kg']:.0f}"] + [pct(mine[w]["survival"]) if w in mine else "–" for w in walks]
+        )
     lines = ["## Push recovery (survival rate)", ""] + _table(header, rows)
-    lines += ["", f"Horizontal pelvis velocity change in {c['directions']} directions × {c['phases']} gait phases, after "
-              f"{c['lead_in']} cycles; survived = no fall within {c['observe_s']} s. Robot mass {s['robot_mass_kg']:.1f} kg.", ""]  # fmt: skip
+    lines += [
+        "",
+        f"Horizontal pelvis velocity change in {c['directions']} directions × {c['phases']} gait phases, after "
+        f"{c['lead_in']} cycles; survived = no fall within {c['observe_s']} s. Robot mass {s['robot_mass_kg']:.1f} kg.",
+        "",
+    ]
     return lines + _files("push", d)
 
 
@@ -134,15 +189,29 @@ def terrain_section(d: dict) -> list[str]:
     lines = ["## Uneven ground", ""]
     lines += _table(
         ["largest tile height [m]", "worlds", "survival", "step error [m]", "touchdowns on raised tiles"],
-        [[r["max_height"], r["worlds"], pct(r["survival"]), pm(r["error"]), pct(r["on_raised_tiles"])] for r in s["rows"]],
+        [
+            [r["max_height"], r["worlds"], pct(r["survival"]), pm(r["error"]), pct(r["on_raised_tiles"])]
+            for r in s["rows"]
+        ],
     )
-    lines += ["", f"{c['tile_size']} m tiles, heights uniform in [0, largest]; commanded {c['walk_length']} m steps "
-              f"straight ahead; {d['skipped']}", ""]  # fmt: skip
+    lines += [
+        "",
+        f"{c['tile_size']} m tiles, heights uniform in [0, largest]; commanded {c['walk_length']} m steps "
+        f"straight ahead; {d['skipped']}",
+        "",
+    ]
     return lines + _files("terrain", d)
 
 
-SECTIONS = {"sweep": sweep_section, "random": random_section, "constant": constant_section, "sequence": sequence_section,
-            "maneuvers": maneuvers_section, "push": push_section, "terrain": terrain_section}  # fmt: skip
+SECTIONS = {
+    "sweep": sweep_section,
+    "random": random_section,
+    "constant": constant_section,
+    "sequence": sequence_section,
+    "maneuvers": maneuvers_section,
+    "push": push_section,
+    "terrain": terrain_section,
+}
 
 
 def write_report(out_dir: str | Path) -> Path:
@@ -152,22 +221,30 @@ def write_report(out_dir: str | Path) -> Path:
         raise FileNotFoundError(f"no experiment results in {out_dir}")
     m = next(iter(results.values()))["meta"]
     lines = [f"# Evaluation: {m['policy']['name']}", ""]
+    ps, clock = m["physics_settings"], m["clock"]
     lines += [
         f"- Policy: `{m['policy']['path']}`, sha256 `{m['policy']['sha256']}`",
         f"- Device: {m['device']}" + (f" ({m['gpu']})" if m.get("gpu") else f" ({m['cpu']})"),
-        f"- Physics: {m['physics']}: dt {m['physics_settings']['physics_dt']} s, {m['physics_settings']['substeps']} "
-        f"substeps per policy step, {m['physics_settings']['integrator']}, {m['physics_settings']['iterations']} solver / "
-        f"{m['physics_settings']['ls_iterations']} line-search iterations",
+        f"- Physics: {m['physics']}: dt {ps['physics_dt']} s, {ps['substeps']} substeps per policy step, "
+        f"{ps['integrator']}, {ps['iterations']} solver / {ps['ls_iterations']} line-search iterations",
         f"- Observation noise: {'on' if m['observation_noise'] else 'off'}; dynamics randomization: "
-        f"{'on' if m['dynamics_randomization'] else 'off'}; seed {m['settings']['seed']}; commit {m.get('git_commit') or 'unknown'}",
-        "- Gait: swing ratio 0.45 and γ = 1 except where the random-command test varies γ.",
+        f"{'on' if m['dynamics_randomization'] else 'off'}; seed {m['settings']['seed']}; "
+        f"commit {m.get('git_commit') or 'unknown'}",
+        f"- Gait: a cycle of {clock['cycle_steps']:g} policy steps at γ = 1 "
+        f"({clock['cycle_steps'] * ps['policy_dt']:.2f} s), swing ratio 0.45, γ = 1 except "
+        "where the random-command test varies γ; commands are heading-relative, headings random per world",
         "",
         TOUCHDOWN_MEASUREMENT,
         "",
-    ]  # fmt: skip
+    ]
+    if m["settings"].get("test_stand"):
+        lines += ["> The pelvis was welded on a test stand: these numbers check the pipeline, not the policy.", ""]
     for name, data in results.items():
         if data["meta"]["policy"]["sha256"] != m["policy"]["sha256"]:
-            lines += [f"> `{name}.json` was made with another policy file (sha256 {data['meta']['policy']['sha256']}).", ""]
+            lines += [
+                f"> `{name}.json` was made with another policy file (sha256 {data['meta']['policy']['sha256']}).",
+                "",
+            ]
         lines += SECTIONS[name](data)
     path = out_dir / "report.md"
     path.write_text("\n".join(lines))

@@ -10,7 +10,7 @@ import numpy as np
 from cassie_warp import robot
 from cassie_warp.evaluation import plots
 from cassie_warp.evaluation.context import Context
-from cassie_warp.evaluation.experiments import CYCLE_STEPS, skipped_text, walk_constant
+from cassie_warp.evaluation.experiments import skipped_text, walk_constant
 from cassie_warp.evaluation.protocol import maneuver_directions, ramp_tables
 from cassie_warp.evaluation.runner import make_env, rollout, summary_stats
 from cassie_warp.sim.config import SimCfg
@@ -40,7 +40,7 @@ def run_push(ctx: Context, cfg: PushCfg) -> dict:
     trials = [(wl, v, d, k) for wl in cfg.walk_lengths for v in cfg.speeds for d in dirs for k in range(cfg.phases)]
     n = len(trials)
     walk, speed, direction, phase = (np.array(c, dtype=float) for c in zip(*trials))
-    cycle = int(round(CYCLE_STEPS))
+    cycle = int(round(ctx.settings.cycle))
     push_step = (cfg.lead_in * cycle + np.round(phase * cycle / cfg.phases)).astype(int)
     observe = int(round(cfg.observe_s / SimCfg().policy_dt))
     max_steps = int(push_step.max()) + observe + 1
@@ -52,14 +52,20 @@ def run_push(ctx: Context, cfg: PushCfg) -> dict:
     angle = env.buf.heading.numpy().astype(float) + np.radians(direction)
     dv = speed[:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=1)
 
+    applied = np.full((n, 2), np.nan)
+
     def push(t: int) -> None:
         hit = push_step == t
         if hit.any():
             dq = np.zeros((n, robot.NV), np.float32)
             dq[hit, :2] = dv[hit]
+            before = env.sim.qvel.numpy()[:, :2].copy()
             env.sim.perturb_velocity(dq)
+            applied[hit] = (env.sim.qvel.numpy()[:, :2] - before)[hit]
 
-    roll = rollout(env, ctx.policy, min_steps=max_steps, max_steps=max_steps, before_step=push)
+    roll = rollout(
+        env, ctx.policy, min_steps=max_steps, max_steps=max_steps, before_step=push, chunk=ctx.settings.sync_every
+    )
     fs = roll.fall_step
     before = (fs >= 0) & (fs < push_step)
     survived = (fs < 0) | (fs > push_step + observe)
@@ -69,15 +75,31 @@ def run_push(ctx: Context, cfg: PushCfg) -> dict:
         for v in cfg.speeds:
             m = (walk == wl) & (speed == v) & ~before
             by_dir = {str(d): _rate(survived[m & (direction == d)]) for d in dirs}
-            rows.append({"walk_length": wl, "speed": v, "impulse_Ns": v * mass, "trials": int(m.sum()),
-                         "survival": _rate(survived[m]), "by_direction": by_dir})  # fmt: skip
+            rows.append(
+                {
+                    "walk_length": wl,
+                    "speed": v,
+                    "impulse_Ns": v * mass,
+                    "trials": int(m.sum()),
+                    "survival": _rate(survived[m]),
+                    "by_direction": by_dir,
+                }
+            )
     fig = plots.push_survival(rows, cfg.walk_lengths, dirs)
     payload = {
         "meta": ctx.meta("push", env, time.perf_counter() - t0, steps_run=roll.steps),
         "config": asdict(cfg),
         "summary": {"rows": rows, "robot_mass_kg": mass, "fell_before_push": int(before.sum())},
-        "trials": {"walk_length": walk, "speed": speed, "direction_deg": direction, "push_step": push_step,
-                   "fall_step": fs, "survived": survived},  # fmt: skip
+        "trials": {
+            "walk_length": walk,
+            "speed": speed,
+            "direction_deg": direction,
+            "push_step": push_step,
+            "fall_step": fs,
+            "survived": survived,
+            "dv_world": dv,
+            "dv_applied": applied,
+        },
         "touchdowns": roll.touchdowns.to_json(),
     }
     ctx.write("push", payload, fig)
@@ -101,7 +123,9 @@ class TerrainCfg:
     walk_length: float = 0.25
     """Commanded step length, straight ahead [m]."""
     ramp_steps: int = 2
+    """Steps per foot from stepping in place up to the walk's step length."""
     settle: int = 2
+    """Touchdowns at the walk's step length before measuring starts."""
     steps: int = 16
     """Touchdowns (both feet) measured per world."""
     contacts_per_world: int = 48
@@ -139,9 +163,18 @@ def run_terrain(ctx: Context, cfg: TerrainCfg) -> dict:
         set_tile_heights(env.sim, state["heights"])
 
     # A foot across tile edges touches several tiles and the floor: room for more contacts.
-    env, roll, td, _ = walk_constant(ctx, commands, cfg.ramp_steps, cfg.settle, cfg.steps, prepare=prepare,
-                                     sim_terrain_tiles=cfg.tiles, sim_terrain_tile_size=cfg.tile_size,
-                                     sim_nconmax=cfg.contacts_per_world, sim_njmax=4 * cfg.contacts_per_world + 48)  # fmt: skip
+    env, roll, td, _ = walk_constant(
+        ctx,
+        commands,
+        cfg.ramp_steps,
+        cfg.settle,
+        cfg.steps,
+        prepare=prepare,
+        sim_terrain_tiles=cfg.tiles,
+        sim_terrain_tile_size=cfg.tile_size,
+        sim_nconmax=cfg.contacts_per_world,
+        sim_njmax=4 * cfg.contacts_per_world + 48,
+    )
     heights = state["heights"]
     centres = env.sim.solver.mj_model.geom_pos[env.sim.tile_geoms, :2]
     ground = _ground_height(td.position, td.world, centres, heights, 0.5 * cfg.tile_size)
@@ -151,13 +184,20 @@ def run_terrain(ctx: Context, cfg: TerrainCfg) -> dict:
     for h in cfg.heights:
         worlds = amplitude == h
         m = worlds[td.world]
-        rows.append({"max_height": h, "worlds": int(worlds.sum()), "survival": float(np.mean(complete[worlds])),
-                     "error": summary_stats(td.error[m]),
-                     "on_raised_tiles": float(np.mean(ground[m] > 0.005)) if m.any() else None})  # fmt: skip
+        rows.append(
+            {
+                "max_height": h,
+                "worlds": int(worlds.sum()),
+                "survival": float(np.mean(complete[worlds])),
+                "error": summary_stats(td.error[m]),
+                "on_raised_tiles": float(np.mean(ground[m] > 0.005)) if m.any() else None,
+            }
+        )
     fig = plots.terrain(rows)
     payload = {
-        "meta": ctx.meta("terrain", env, time.perf_counter() - t0, steps_run=roll.steps,
-                         seeds={"tile_heights": ctx.settings.seed}),  # fmt: skip
+        "meta": ctx.meta(
+            "terrain", env, time.perf_counter() - t0, steps_run=roll.steps, seeds={"tile_heights": ctx.settings.seed}
+        ),
         "config": asdict(cfg),
         "skipped": skipped_text(cfg.ramp_steps, cfg.settle, cfg.steps),
         "summary": {"rows": rows, "tiles_per_world": int(heights.shape[1])},
@@ -175,4 +215,3 @@ def _ground_height(points, world, centres, heights, half) -> np.ndarray:
     inside = np.all(np.abs(points[:, None, :] - centres[None]) <= half, axis=2)
     tops = np.where(inside, heights[world], 0.0)
     return tops.max(axis=1) if tops.shape[1] else np.zeros(len(points))
-

@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import torch
 
-from cassie_warp.config import EnvCfg, footstep_env_cfg
+from cassie_warp.config import ClockCfg, EnvCfg, footstep_env_cfg
 
 
 @dataclass
@@ -33,6 +33,15 @@ class EvalSettings:
     """Keep the training dynamics randomization (masses, damping, friction, CoM, torque delay)."""
     test_stand: bool = False
     """Weld the pelvis in the air: the robot cannot fall, which only checks the pipeline."""
+    cycle_steps: float | None = None
+    """Policy steps per gait cycle (default: the training clock's). Shorter cycles are for quick
+    pipeline checks only: the policy was trained on its own clock."""
+    sync_every: int = 64
+    """Policy steps between host reads of the recorded history (and checks for the end of a run)."""
+
+    @property
+    def cycle(self) -> float:
+        return self.cycle_steps if self.cycle_steps else ClockCfg().cycle_steps
 
 
 def make_env_cfg(settings: EvalSettings, num_envs: int, max_steps: int, **commands) -> EnvCfg:
@@ -44,6 +53,7 @@ def make_env_cfg(settings: EvalSettings, num_envs: int, max_steps: int, **comman
     cfg.randomization.enabled = settings.randomize_dynamics
     cfg.sim.test_stand = settings.test_stand
     cfg.termination.episode_steps = max_steps + 10
+    cfg.clock.cycle_steps = settings.cycle
     for name, value in commands.items():
         if name.startswith("sim_"):
             setattr(cfg.sim, name[4:], value)
@@ -83,8 +93,17 @@ class Touchdowns:
     @classmethod
     def empty(cls) -> Touchdowns:
         z = np.zeros(0)
-        return cls(z.astype(int), z.astype(int), z.astype(int), z.astype(int), np.zeros((0, 2)), np.zeros((0, 2)),
-                   np.zeros((0, 2)), z, z)  # fmt: skip
+        return cls(
+            z.astype(int),
+            z.astype(int),
+            z.astype(int),
+            z.astype(int),
+            np.zeros((0, 2)),
+            np.zeros((0, 2)),
+            np.zeros((0, 2)),
+            z,
+            z,
+        )
 
     @classmethod
     def concat(cls, parts: list[Touchdowns]) -> Touchdowns:
@@ -148,7 +167,6 @@ class _Recorder:
         import warp as wp
 
         b, n, dev = env.buf, env.num_envs, env.device
-        measured = getattr(b, "touchdown_pos", None)
         self.views = {
             "touchdown": wp.to_torch(b.touchdown),
             "error": wp.to_torch(b.step_error),
@@ -156,9 +174,9 @@ class _Recorder:
             "command": wp.to_torch(b.foot_cmd),
             "index": wp.to_torch(b.td_count),
             "heading": wp.to_torch(b.heading),
-            # Where the stage kernel measured each touchdown; the simulator's foot positions are
-            # the same point except in worlds that were reset after the measurement.
-            "position": wp.to_torch(env.sim.foot_pos if measured is None else measured),
+            # Where the stage kernel measured each touchdown (the simulator's foot positions move
+            # on when a world is reset in the same step).
+            "position": wp.to_torch(b.touchdown_pos),
         }
         v = self.views
         self.hist = {k: torch.zeros((chunk, *t.shape), dtype=t.dtype, device=dev) for k, t in v.items()}
@@ -174,12 +192,17 @@ class _Recorder:
         for k in ("target", "command", "index", "heading"):
             self.hist[k][i].copy_(self.views[k])
 
-    def after_step(self, falls: torch.Tensor) -> None:
+    def after_step(self, falls: torch.Tensor) -> bool:
+        """Record the step; when the chunk is full, flush it and return True."""
         i = self.fill
         for k in ("touchdown", "error", "position"):
             self.hist[k][i].copy_(self.views[k])
         self.hist["fall"][i].copy_(falls)
         self.fill += 1
+        if self.fill < self.chunk:
+            return False
+        self.flush()
+        return True
 
     def flush(self) -> None:
         if self.fill == 0:
@@ -257,10 +280,10 @@ def rollout(
             rec.before_step()
             out, _, dones, extras = env.step(actions.to(env.device))
             obs = out["policy"]
-            rec.after_step(dones * (1.0 - extras["time_outs"]))
+            flushed = rec.after_step(dones * (1.0 - extras["time_outs"]))
             forget_done(policy, dones)
             steps = t + 1
-            if rec.fill == rec.chunk or steps == max_steps:
+            if flushed or steps == max_steps:
                 rec.flush()
                 if steps >= min_steps:
                     done = (count.sum(dim=1).cpu().numpy() >= min_touchdowns) | (rec.fall_step >= 0)
@@ -279,9 +302,9 @@ def rollout(
     )
 
 
-def steps_for(touchdowns: int, cycle_steps: float, gamma_min: float = 1.0, margin: int = 64) -> int:
+def steps_for(settings: EvalSettings, touchdowns: int, gamma_min: float = 1.0) -> int:
     """A safe step budget for ``touchdowns`` touchdowns (both feet) at the slowest clock."""
-    return int(np.ceil(0.5 * touchdowns * cycle_steps / gamma_min)) + margin
+    return int(np.ceil(0.5 * touchdowns * settings.cycle / gamma_min)) + 2 * settings.sync_every
 
 
 def device_info(device: str) -> dict:
