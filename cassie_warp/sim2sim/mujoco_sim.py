@@ -322,6 +322,7 @@ class MujocoCassieSim:
 
     # ------------------------------------------------------------------ resets
     def _write_dynamics(self, ids: np.ndarray) -> None:
+        # As in the Newton environment, mj_setConst's derived constants keep their nominal values.
         for name in DYNAMICS_FIELDS:
             rows = (
                 getattr(self.solver.mjw_model, name)

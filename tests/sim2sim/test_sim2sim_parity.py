@@ -45,6 +45,18 @@ def test_randomized_resets_agree(envs):
     assert np.allclose(newton.buf.target.numpy(), mj.buf.target.numpy(), atol=1e-5)
 
 
+def test_randomized_dynamics_agree():
+    """Training resets (random masses, damping, friction, delays) draw the same in both simulators."""
+    cfg = footstep_env_cfg(play=False, num_envs=N)
+    newton, mj = CassieFootstepEnv(cfg, device="cpu"), MujocoFootstepEnv(cfg)
+    assert np.allclose(mj.sim.batch.expand("body_mass"), newton.sim.solver.mjw_model.body_mass.numpy(), rtol=1e-6)
+    assert np.array_equal(mj.sim.torque_delay.numpy(), newton.sim.torque_delay.numpy())
+    for _ in range(3):
+        newton.step(torch.zeros(N, 10))
+        mj.step(torch.zeros(N, 10))
+    assert np.abs(newton.sim.qpos.numpy() - mj.sim.qpos.numpy()).max() < 2e-4
+
+
 def _arbitrary_state(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     qpos = np.tile(robot.STANDING_QPOS, (N, 1))
     qpos[:, :3] += rng.uniform(-0.2, 0.2, (N, 3))
