@@ -279,6 +279,12 @@ class CassieFootstepEnv(VecEnv):
             {"policy": self.obs_policy.clone(), "critic": self.obs_critic.clone()}, batch_size=[self.num_envs]
         )
 
+    def refresh_observations(self) -> TensorDict:
+        """Recompute the observations after buffers were edited from outside (e.g. a command switch)."""
+        with wp.ScopedDevice(self.wp_device):
+            self._compute_observations()
+        return self.get_observations()
+
     def reset(self) -> TensorDict:
         """Reset every world."""
         with wp.ScopedDevice(self.wp_device):

@@ -13,6 +13,7 @@ import numpy as np
 import warp as wp
 
 import newton
+from mujoco_warp import OverflowType
 from cassie_warp import robot
 from cassie_warp.graph import GraphRunner
 from cassie_warp.mjcf.build import TERRAIN_TILE_HALF_HEIGHT, add_terrain_tiles, add_test_stand, spec_to_xml
@@ -92,6 +93,10 @@ class CassieSim:
                 nconmax=cfg.nconmax,
                 kinematic_switchable_roots=False,
             )
+            # A capped iteration count is a setting here, not an error: stop MuJoCo Warp from
+            # printing a warning from every world that reaches it (thousands of lines per step).
+            opt = self.solver.mjw_model.opt
+            opt.warn_overflow = int(opt.warn_overflow) & ~int(OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS)
             self._check_layout()
             self.state_0 = self.model.state()
             self.state_1 = self.model.state()
