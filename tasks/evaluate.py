@@ -13,6 +13,7 @@ directions), push (velocity impulses), terrain (random tile heights). Each write
 
 from __future__ import annotations
 
+import gc
 import sys
 import time
 from dataclasses import dataclass, field
@@ -37,9 +38,11 @@ from cassie_warp.evaluation.hardware import (  # noqa: E402
     run_maneuvers,
     run_sequence,
 )
-from cassie_warp.evaluation.report import ORDER, write_report  # noqa: E402
+from cassie_warp.evaluation.report import write_report  # noqa: E402
 from cassie_warp.evaluation.robustness import PushCfg, TerrainCfg, run_push, run_terrain  # noqa: E402
 
+# Cheap experiments first: the random-command test (twelve long runs) comes last.
+RUN_ORDER = ("sweep", "constant", "sequence", "maneuvers", "push", "terrain", "random")
 Experiment = Literal["sweep", "random", "constant", "sequence", "maneuvers", "push", "terrain"]
 RUNNERS = {
     "sweep": run_sweep,
@@ -97,7 +100,7 @@ def main(args: EvalArgs) -> Path:
         path = write_report(out)
         print(path.read_text())
         return path
-    names = list(ORDER) if args.all else list(dict.fromkeys(args.experiments))
+    names = list(RUN_ORDER) if args.all else [n for n in RUN_ORDER if n in args.experiments]
     if not names:
         raise SystemExit("nothing to run: pass --all or --experiments NAME [NAME ...]")
     if not Path(args.policy).is_file():
@@ -120,12 +123,17 @@ def main(args: EvalArgs) -> Path:
         cycle_steps=args.cycle_steps,
         sync_every=args.sync_every,
     )
-    ctx = Context(settings, Path(args.policy), out)
+    ctx = Context(settings, Path(args.policy), out, verbose=True)
     t_all = time.perf_counter()
+    gpu = torch.cuda.get_device_name(torch.device(device)) if device.startswith("cuda") else "CPU"
+    physics = "reference (2 kHz)" if args.reference_physics else "training"
+    print(f"policy {args.policy} on {device} ({gpu}), {physics} physics; writing {out}", flush=True)
     for name in names:
         t0 = time.perf_counter()
         RUNNERS[name](ctx, getattr(args, name))
         print(f"{name}: {time.perf_counter() - t0:.1f} s -> {ctx.written[name]['json']}", flush=True)
+        # Environments hold device memory until the cycle collector frees them.
+        gc.collect()
     path = write_report(out)
     print(f"all done in {time.perf_counter() - t_all:.1f} s; report: {path}\n")
     print(path.read_text())

@@ -85,6 +85,8 @@ class Context:
     policy_path: Path
     out_dir: Path
     policy: object = None
+    verbose: bool = False
+    """Print progress lines (long experiments run several environments in turn)."""
     sha256: str = ""
     written: dict = field(default_factory=dict)
 
@@ -97,6 +99,10 @@ class Context:
         self.sha256 = file_sha256(self.policy_path)
         if self.policy is None:
             self.policy = load_policy(self.policy_path, self.settings.device)
+
+    def log(self, message: str) -> None:
+        if self.verbose:
+            print(message, flush=True)
 
     def meta(self, name: str, env, wall_s: float, **extra) -> dict:
         """Provenance of one experiment's result."""

@@ -12,6 +12,7 @@ import gc
 import math
 import time
 from dataclasses import asdict, dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -32,6 +33,10 @@ from cassie_warp.evaluation.protocol import (
 from cassie_warp.evaluation.runner import Touchdowns, make_env, rollout, steps_for, summary_stats
 
 GAMMA_MIN = CommandCfg().gamma[0]
+
+
+def report_pm(stats: dict) -> str:
+    return "–" if stats["mean"] is None else f"{stats['mean']:.3f} ± {stats['std']:.3f}"
 
 
 def slot_of(td: Touchdowns) -> np.ndarray:
@@ -152,7 +157,7 @@ def run_sweep(ctx: Context, cfg: SweepCfg) -> dict:
 # ---------------------------------------------------------------------- random commands
 @dataclass
 class RandomCfg:
-    gamma_modes: tuple[str, ...] = RANDOM_GAMMA_MODES
+    gamma_modes: tuple[Literal["fixed", "linear", "heuristic"], ...] = RANDOM_GAMMA_MODES
     """Step-frequency rules to test (fixed, linear, heuristic)."""
     ranges: tuple[int, ...] = (0, 1, 2, 3)
     """Which increment ranges to test (indices of protocol.RANDOM_RANGES, the paper's order)."""
@@ -182,6 +187,9 @@ def random_test_commands(gamma_mode: str, range_index: int, min_increment: float
 
 
 def run_random(ctx: Context, cfg: RandomCfg) -> dict:
+    bad = [r for r in cfg.ranges if not 0 <= r < len(RANDOM_RANGES)]
+    if bad:
+        raise ValueError(f"random.ranges: {bad} are not indices of the {len(RANDOM_RANGES)} ranges {RANDOM_RANGES}")
     t0 = time.perf_counter()
     tests, table, meta = [], {}, None
     need = cfg.settle + cfg.footsteps
@@ -217,6 +225,7 @@ def run_random(ctx: Context, cfg: RandomCfg) -> dict:
                 }
             )
             table.setdefault(gamma_mode, {})[label] = {"mean": stats["mean"], "std": stats["std"], "paper": paper}
+            ctx.log(f"  random {gamma_mode:9s} {label}: {report_pm(stats)} m, {roll.steps} steps, {roll.wall_s:.0f} s")
             if meta is None:
                 meta = ctx.meta("random", env, 0.0)
             del env

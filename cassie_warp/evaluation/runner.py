@@ -138,6 +138,7 @@ class Touchdowns:
             "target": np.round(self.target, 5).tolist(),
             "position": np.round(self.position, 5).tolist(),
             "error": np.round(self.error, 6).tolist(),
+            "heading": np.round(self.heading, 5).tolist(),
         }
 
 
