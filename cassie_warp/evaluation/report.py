@@ -102,6 +102,11 @@ def random_section(d: dict) -> list[str]:
         f"draws its increments from the same seed). {d['skipped']}",
         "",
     ]
+    falls = {}
+    for t in d["tests"]:
+        falls.setdefault(t["gamma_mode"], {})[t["range"]] = t["falls"]
+    per_mode = [f"{m} " + " / ".join(str(falls[m].get(label, "–")) for label in labels) for m in falls]
+    lines += [f"Worlds that fell (of {c['worlds']}, in the ranges' order): " + "; ".join(per_mode) + ".", ""]
     return lines + _files("random", d)
 
 
