@@ -41,9 +41,10 @@ class _TorchPolicy:
         self.c = torch.zeros(shape, device=self.device)
 
     def reset_done(self, dones: torch.Tensor) -> None:
-        mask = dones.to(self.device) > 0
-        self.h[:, mask] = 0.0
-        self.c[:, mask] = 0.0
+        # A multiplicative mask: boolean indexing would wait for the device every step.
+        keep = (dones.to(self.device) <= 0).to(self.h.dtype)[None, :, None]
+        self.h = self.h * keep
+        self.c = self.c * keep
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor) -> torch.Tensor:

@@ -192,7 +192,7 @@ def test_raised_tiles_carry_the_robot():
     )
     heights = np.zeros((2, len(env.sim.tile_geoms)))
     heights[1] = 0.1
-    rb.set_tile_heights(env.sim, heights)
+    env.sim.set_terrain_heights(heights)
     env.reset()
     for _ in range(6):
         env.step(torch.zeros(2, 10))

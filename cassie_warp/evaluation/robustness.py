@@ -132,24 +132,6 @@ class TerrainCfg:
     """Contact capacity per world (the flat-ground default is 24)."""
 
 
-def set_tile_heights(sim, heights: np.ndarray) -> None:
-    """``sim.set_terrain_heights``, and the tiles' world positions as the collision detector sees them.
-
-    MuJoCo Warp computes the pose of geoms fixed to the world once, when its data is made, and
-    never again; moving a tile's ``geom_pos`` alone leaves its collision box where it was. A tile
-    belongs to the world body (identity pose), so its world position is its ``geom_pos``.
-    """
-    sim.set_terrain_heights(heights)
-    tiles = np.asarray(sim.tile_geoms)
-    if not len(tiles):
-        return
-    m, d = sim.solver.mjw_model, sim.solver.mjw_data
-    xpos = d.geom_xpos.numpy()
-    pos = m.geom_pos.numpy()
-    xpos[:, tiles] = pos[np.arange(xpos.shape[0]) % pos.shape[0]][:, tiles]
-    d.geom_xpos.assign(xpos)
-
-
 def run_terrain(ctx: Context, cfg: TerrainCfg) -> dict:
     t0 = time.perf_counter()
     amplitude = np.repeat(np.asarray(cfg.heights, dtype=float), cfg.repeats)
@@ -160,7 +142,7 @@ def run_terrain(ctx: Context, cfg: TerrainCfg) -> dict:
 
     def prepare(env) -> None:
         state["heights"] = rng.uniform(0.0, 1.0, (n, len(env.sim.tile_geoms))) * amplitude[:, None]
-        set_tile_heights(env.sim, state["heights"])
+        env.sim.set_terrain_heights(state["heights"])
 
     # A foot across tile edges touches several tiles and the floor: room for more contacts.
     env, roll, td, _ = walk_constant(

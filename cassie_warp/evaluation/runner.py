@@ -237,17 +237,6 @@ class _Recorder:
         return td.select(td.step < limit[td.world])
 
 
-def forget_done(policy, dones: torch.Tensor) -> None:
-    """Zero the recurrent state of finished worlds without a host synchronisation (the loader's
-    ``reset_done`` indexes with a boolean mask, which waits for the device)."""
-    h, c = getattr(policy, "h", None), getattr(policy, "c", None)
-    if isinstance(h, torch.Tensor) and isinstance(c, torch.Tensor):
-        keep = (dones <= 0).to(h.dtype).view(1, -1, 1)
-        policy.h, policy.c = h * keep, c * keep
-    else:
-        policy.reset_done(dones)
-
-
 def rollout(
     env,
     policy,
@@ -282,7 +271,7 @@ def rollout(
             out, _, dones, extras = env.step(actions.to(env.device))
             obs = out["policy"]
             flushed = rec.after_step(dones * (1.0 - extras["time_outs"]))
-            forget_done(policy, dones)
+            policy.reset_done(dones)
             steps = t + 1
             if flushed or steps == max_steps:
                 rec.flush()

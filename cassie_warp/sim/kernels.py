@@ -162,12 +162,19 @@ def set_tile_heights(
     heights_in: wp.array2d[float],
     # Out:
     geom_pos_out: wp.array2d[wp.vec3],
+    geom_xpos_out: wp.array2d[wp.vec3],
 ):
-    """Place terrain tile ``k`` of world ``w`` so that its top is at ``heights_in[w, k]``."""
+    """Place terrain tile ``k`` of world ``w`` so that its top is at ``heights_in[w, k]``.
+
+    MuJoCo Warp computes the world pose of geoms fixed to the world body only when its data is
+    made, so the collision pose (``geom_xpos``, the same as ``geom_pos`` on the world body) moves too.
+    """
     w, k = wp.tid()
     g = first_tile_geom + k
     p = geom_pos_out[w, g]
-    geom_pos_out[w, g] = wp.vec3(p[0], p[1], heights_in[w, k] - tile_half_height)
+    moved = wp.vec3(p[0], p[1], heights_in[w, k] - tile_half_height)
+    geom_pos_out[w, g] = moved
+    geom_xpos_out[w, g] = moved
 
 
 @wp.kernel

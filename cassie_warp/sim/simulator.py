@@ -299,7 +299,7 @@ class CassieSim:
                 kernels.set_tile_heights,
                 dim=heights.shape,
                 inputs=[int(self.tile_geoms[0]), TERRAIN_TILE_HALF_HEIGHT, wp.array(heights, dtype=float)],
-                outputs=[self.solver.mjw_model.geom_pos],
+                outputs=[self.solver.mjw_model.geom_pos, self.solver.mjw_data.geom_xpos],
             )
 
     def set_state(self, qpos: np.ndarray, qvel: np.ndarray | None = None, worlds=None) -> None:
