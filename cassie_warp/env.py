@@ -50,6 +50,7 @@ class CassieFootstepEnv(VecEnv):
             self._neutral = wp.array(robot.NEUTRAL_MOTOR_POS, dtype=float)
             self.buf.external_gamma.fill_(1.0)
             self.buf.external_ratio.fill_(cfg.commands.fixed_swing_ratio)
+            self.set_command_rules([cfg.commands.gamma_mode] * n, [(cfg.commands.increment_length, cfg.commands.increment_angle)] * n)
         if self.wp_device.is_cuda:
             # One stream for Warp and torch: the captured step and the learner then order
             # themselves without explicit synchronisation.
@@ -119,6 +120,7 @@ class CassieFootstepEnv(VecEnv):
                 b.constant_cmd,
                 b.external_gamma,
                 b.external_ratio,
+                b.gamma_rule,
                 nom["body_mass"],
                 nom["body_inertia"],
                 nom["body_ipos"],
@@ -208,6 +210,8 @@ class CassieFootstepEnv(VecEnv):
                 b.constant_cmd,
                 b.sequence_cmd,
                 b.external_gamma,
+                b.increment,
+                b.gamma_rule,
             ],
             outputs=[
                 b.phase,
@@ -357,6 +361,19 @@ class CassieFootstepEnv(VecEnv):
         s = min(table.shape[2], full.shape[2])
         full[:, :, :s] = table[:, :, :s]
         self.buf.sequence_cmd.assign(full)
+
+    def set_command_rules(self, gamma_modes, increments) -> None:
+        """Per-world gamma mode (names of config.GAMMA_MODES) and random_increment half-widths
+        (L [m], theta [rad]), so that one environment runs several test conditions at once."""
+        unknown = sorted(set(gamma_modes) - set(params.GAMMA_MODES))
+        if unknown:
+            raise ValueError(f"unknown gamma modes {unknown}; choose from {tuple(params.GAMMA_MODES)}")
+        rules = np.array([params.GAMMA_MODES[m] for m in gamma_modes], dtype=np.int32).reshape(self.num_envs)
+        halves = np.asarray(increments, dtype=np.float32).reshape(self.num_envs, 2)
+        if (halves < 0).any():
+            raise ValueError("increment half-widths must be non-negative")
+        self.buf.gamma_rule.assign(rules)
+        self.buf.increment.assign(halves)
 
     def set_external_gamma(self, gamma: np.ndarray, swing_ratio: np.ndarray | None = None) -> None:
         self.buf.external_gamma.assign(np.asarray(gamma, dtype=np.float32).reshape(self.num_envs))

@@ -14,7 +14,7 @@ GAMMA_MODES = {"sampled": 0, "fixed": 1, "linear": 2, "heuristic": 3, "external"
 def command_params(cfg: EnvCfg) -> commands.CommandParams:
     c = cfg.commands
     p = commands.CommandParams()
-    p.mode, p.gamma_mode = COMMAND_MODES[c.mode], GAMMA_MODES[c.gamma_mode]
+    p.mode = COMMAND_MODES[c.mode]
     p.resample_prob = c.resample_prob
     p.length_lo, p.length_hi = c.step_length
     p.angle_lo, p.angle_hi = c.step_angle
@@ -22,7 +22,6 @@ def command_params(cfg: EnvCfg) -> commands.CommandParams:
     p.gamma_lo, p.gamma_hi = c.gamma
     p.turn_lo, p.turn_hi = c.turn_rate
     p.fixed_gamma, p.fixed_ratio = c.fixed_gamma, c.fixed_swing_ratio
-    p.increment_length, p.increment_angle = c.increment_length, c.increment_angle
     p.min_increment, p.avg_weight = c.min_increment, c.heuristic_avg_weight
     p.cycle_steps, p.policy_dt = cfg.clock.cycle_steps, cfg.sim.policy_dt
     return p

@@ -37,6 +37,8 @@ class EnvBuffers:
     sequence_cmd: wp.array  # (N, 2, SEQUENCE_CAPACITY) vec2 per-foot command table of the sequence mode
     external_gamma: wp.array  # (N,) gamma of the external gamma mode
     external_ratio: wp.array  # (N,) swing ratio of the external gamma mode
+    increment: wp.array  # (N,) vec2 half-widths (L [m], theta [rad]) of the random_increment mode's dU
+    gamma_rule: wp.array  # (N,) int each world's gamma mode (params.GAMMA_MODES)
     # Actions and previous values
     action: wp.array  # (N, 10) the policy's action
     prev_action: wp.array  # (N, 10)
@@ -62,10 +64,10 @@ class EnvBuffers:
 
     @classmethod
     def allocate(cls, n: int, num_terms: int) -> EnvBuffers:
-        vec2 = {"pending_cmd", "last_cmd", "cmd_average", "constant_cmd"}
+        vec2 = {"pending_cmd", "last_cmd", "cmd_average", "constant_cmd", "increment"}
         vec2_pair = {"foot_cmd", "target", "touchdown_pos"}
         vec3 = {"prev_pelvis_pos", "prev_pelvis_vel"}
-        ints = {"episode_step", "nonfinite"}
+        ints = {"episode_step", "nonfinite", "gamma_rule"}
         int_pair = {"touchdown", "td_count"}
         float_pair = {"step_error"}
         per_motor = {"action", "prev_action", "prev_torque"}

@@ -36,6 +36,7 @@ def clip(tmp_path_factory):
     root = tmp_path_factory.mktemp("usd")
     args = train.TrainArgs(device="cpu", num_envs=2, max_iterations=1, run_dir=root / "run")
     args.ppo.num_steps_per_env = 4
+    args.ppo.num_mini_batches = 1
     checkpoint = train.main(args)
 
     seen = {"body_q": {}, "touchdowns": [], "heading": {}}

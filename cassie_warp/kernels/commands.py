@@ -30,7 +30,6 @@ GAMMA_EXTERNAL = wp.constant(4)
 @wp.struct
 class CommandParams:
     mode: int
-    gamma_mode: int
     resample_prob: float
     length_lo: float
     length_hi: float
@@ -44,8 +43,6 @@ class CommandParams:
     turn_hi: float
     fixed_gamma: float
     fixed_ratio: float
-    increment_length: float
-    increment_angle: float
     min_increment: float
     avg_weight: float
     cycle_steps: float
@@ -89,14 +86,14 @@ def sample_command(rng: wp.uint32, p: CommandParams, length_max: float) -> wp.ve
 
 
 @wp.func
-def increment_command(previous: wp.vec2, rng: wp.uint32, p: CommandParams) -> wp.vec2:
-    """U_next = U_prev + dU, dU uniform; redraw an increment that moves the command by less than
-    ``min_increment`` metres, and keep L within its range."""
+def increment_command(previous: wp.vec2, half_width: wp.vec2, rng: wp.uint32, p: CommandParams) -> wp.vec2:
+    """U_next = U_prev + dU, dU uniform within +-half_width (L [m], theta [rad]); redraw an
+    increment that moves the command by less than ``min_increment`` metres; keep L in range."""
     best = previous
     for _ in range(16):
         du = wp.vec2(
-            wp.randf(rng, -p.increment_length, p.increment_length),
-            wp.randf(rng, -p.increment_angle, p.increment_angle),
+            wp.randf(rng, -half_width[0], half_width[0]),
+            wp.randf(rng, -half_width[1], half_width[1]),
         )
         candidate = wp.vec2(wp.clamp(previous[0] + du[0], p.length_lo, p.length_hi), wrap_angle(previous[1] + du[1]))
         best = candidate
@@ -113,6 +110,7 @@ def next_command(
     rng: wp.uint32,
     pending: wp.vec2,
     previous: wp.vec2,
+    increment: wp.vec2,
     constant_cmd: wp.array[wp.vec2],
     sequence_cmd: wp.array3d[wp.vec2],
     sequence_index: int,
@@ -123,7 +121,7 @@ def next_command(
         n = sequence_cmd.shape[2]
         return sequence_cmd[world, foot, wp.min(sequence_index, n - 1)]
     if p.mode == MODE_RANDOM_INCREMENT:
-        return increment_command(previous, rng, p)
+        return increment_command(previous, increment, rng, p)
     return pending
 
 
@@ -139,6 +137,8 @@ def clock_and_commands(
     constant_cmd_in: wp.array[wp.vec2],
     sequence_cmd_in: wp.array3d[wp.vec2],
     external_gamma_in: wp.array[float],
+    increment_in: wp.array[wp.vec2],
+    gamma_rule_in: wp.array[int],
     # State (read and updated):
     phase: wp.array[float],
     gamma: wp.array[float],
@@ -178,18 +178,28 @@ def clock_and_commands(
         wp.atomic_add(stats_out, 3, 1)
         wp.atomic_add(step_error_sum_out, 0, error)
         command = next_command(
-            w, foot, p, rng, pending_cmd[w], last_cmd[w], constant_cmd_in, sequence_cmd_in, td_count[w, foot]
+            w,
+            foot,
+            p,
+            rng,
+            pending_cmd[w],
+            last_cmd[w],
+            increment_in[w],
+            constant_cmd_in,
+            sequence_cmd_in,
+            td_count[w, foot],
         )
         td_count[w, foot] = td_count[w, foot] + 1
-        if p.gamma_mode == GAMMA_FIXED:
+        rule = gamma_rule_in[w]
+        if rule == GAMMA_FIXED:
             gamma[w] = p.fixed_gamma
-        elif p.gamma_mode == GAMMA_LINEAR:
+        elif rule == GAMMA_LINEAR:
             gamma[w] = gamma_linear(command[0], p.length_hi, p.gamma_lo, p.gamma_hi)
-        elif p.gamma_mode == GAMMA_HEURISTIC:
+        elif rule == GAMMA_HEURISTIC:
             # The policy only knows the gamma range it was trained on.
             gamma[w] = wp.clamp(gamma_heuristic(cmd_average[w], command), p.gamma_lo, p.gamma_hi)
             cmd_average[w] = (1.0 - p.avg_weight) * cmd_average[w] + p.avg_weight * command
-        elif p.gamma_mode == GAMMA_EXTERNAL:
+        elif rule == GAMMA_EXTERNAL:
             gamma[w] = external_gamma_in[w]
         foot_cmd[w, foot] = command
         last_cmd[w] = command
@@ -197,7 +207,7 @@ def clock_and_commands(
 
     if p.mode == MODE_TRAIN and wp.randf(rng) < p.resample_prob:
         swing_ratio[w] = wp.randf(rng, p.ratio_lo, p.ratio_hi)
-        if p.gamma_mode == GAMMA_SAMPLED:
+        if gamma_rule_in[w] == GAMMA_SAMPLED:
             gamma[w] = wp.randf(rng, p.gamma_lo, p.gamma_hi)
         pending_cmd[w] = sample_command(rng, p, length_max_in[0])
         turn_rate[w] = wp.randf(rng, p.turn_lo, p.turn_hi)

@@ -76,6 +76,7 @@ def reset_worlds(
     constant_cmd_in: wp.array[wp.vec2],
     external_gamma_in: wp.array[float],
     external_ratio_in: wp.array[float],
+    gamma_rule_in: wp.array[int],
     nominal_mass: wp.array[float],
     nominal_inertia: wp.array[wp.vec3],
     nominal_ipos: wp.array[wp.vec3],
@@ -151,10 +152,11 @@ def reset_worlds(
 
     ratio = wp.randf(rng, cp.ratio_lo, cp.ratio_hi)
     gamma = wp.randf(rng, cp.gamma_lo, cp.gamma_hi)
-    if cp.gamma_mode == GAMMA_EXTERNAL:
+    rule = gamma_rule_in[w]
+    if rule == GAMMA_EXTERNAL:
         ratio = external_ratio_in[w]
         gamma = external_gamma_in[w]
-    elif cp.gamma_mode != GAMMA_SAMPLED:
+    elif rule != GAMMA_SAMPLED:
         ratio = cp.fixed_ratio
         gamma = cp.fixed_gamma
     # Training starts anywhere in the cycle with a random command; driven modes start from the

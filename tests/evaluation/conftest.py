@@ -24,6 +24,10 @@ class Stage:
         self.foot_pos = wp.zeros((n, 2), dtype=wp.vec3)
         self.b.gamma.fill_(self.cfg.commands.fixed_gamma)
         self.b.swing_ratio.fill_(self.cfg.commands.fixed_swing_ratio)
+        c = self.cfg.commands
+        # The environment's per-world rules, taken from the configuration as the env does.
+        self.b.increment.fill_(wp.vec2(c.increment_length, c.increment_angle))
+        self.b.gamma_rule.fill_(params.GAMMA_MODES[c.gamma_mode])
 
     def fake_env(self):
         """What the rollout recorder reads from an environment."""

@@ -6,6 +6,7 @@ import warp as wp
 
 from cassie_warp.config import EnvCfg
 from cassie_warp.kernels import commands
+from cassie_warp.params import GAMMA_MODES
 from cassie_warp.params import command_params as make_params
 from cassie_warp.state import EnvBuffers
 
@@ -15,7 +16,10 @@ def run_stage(p, b: EnvBuffers, foot_pos: wp.array, step: int):
     wp.launch(
         commands.clock_and_commands,
         dim=b.phase.shape[0],
-        inputs=[p, 7, b.step_counter, b.command_length_max, foot_pos, b.constant_cmd, b.sequence_cmd, b.external_gamma],
+        inputs=[
+            p, 7, b.step_counter, b.command_length_max, foot_pos, b.constant_cmd, b.sequence_cmd, b.external_gamma,
+            b.increment, b.gamma_rule,
+        ],
         outputs=[
             b.phase, b.gamma, b.swing_ratio, b.heading, b.turn_rate, b.pending_cmd, b.foot_cmd, b.last_cmd,
             b.cmd_average, b.target, b.td_count, b.touchdown, b.touchdown_pos, b.step_error, b.stats, b.step_error_sum,
@@ -89,6 +93,7 @@ def test_gamma_modes_at_touchdown(gamma_mode):
     cfg.commands.mode, cfg.commands.gamma_mode = "constant", gamma_mode
     p = make_params(cfg)
     b = EnvBuffers.allocate(n, 10)
+    b.gamma_rule.fill_(GAMMA_MODES[gamma_mode])
     cmd = np.tile([0.6, 0.0], (n, 1)).astype(np.float32)
     b.constant_cmd.assign(cmd)
     b.cmd_average.assign(np.tile([0.1, 0.0], (n, 1)).astype(np.float32))
