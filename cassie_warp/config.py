@@ -181,6 +181,8 @@ class RandomizationCfg:
     torque_delay: tuple[float, float] = (0.002, 0.004)
     """Range of the torque delay [s] (the real robot: 6 steps of its 2 kHz controller, 3 ms);
     rounded to whole physics steps. Without randomization the delay is the range's middle."""
+    init_yaw: tuple[float, float] = (-math.pi, math.pi)
+    """Range of the initial heading [rad] (commands and the observed orientation are heading-relative)."""
     init_joint_noise: float = 0.05
     """Half-width of the noise on the initial motor positions [rad]."""
     init_pelvis_vel: float = 0.1
@@ -192,6 +194,7 @@ class RandomizationCfg:
         _check_range("randomization.friction_scale", self.friction_scale, lower=0.05)
         _check_range("randomization.pelvis_com_offset", self.pelvis_com_offset)
         _check_range("randomization.torque_delay", self.torque_delay, lower=0.0)
+        _check_range("randomization.init_yaw", self.init_yaw, lower=-math.pi, upper=math.pi)
         if self.init_joint_noise < 0 or self.init_pelvis_vel < 0:
             raise ValueError("randomization noise half-widths must be non-negative")
 

@@ -29,7 +29,9 @@ _LOG_DECAY = 0.98
 class CassieFootstepEnv(VecEnv):
     """N Cassies walking to commanded footsteps. Observations: ``policy`` (42) and ``critic``."""
 
-    def __init__(self, cfg: EnvCfg, device: str | None = None):
+    def __init__(self, cfg: EnvCfg, device: str | None = None, sim_factory=CassieSim):
+        """``sim_factory(sim_cfg, num_worlds, device)`` builds the simulator (Newton by default;
+        the sim-to-sim tool passes C MuJoCo's)."""
         cfg.validate()
         self.cfg = cfg
         self.wp_device = wp.get_device(device)
@@ -39,7 +41,7 @@ class CassieFootstepEnv(VecEnv):
         self.max_episode_length = cfg.termination.episode_steps
         n = self.num_envs
         with wp.ScopedDevice(self.wp_device):
-            self.sim = CassieSim(cfg.sim, n, self.wp_device)
+            self.sim = sim_factory(cfg.sim, n, self.wp_device)
             self.buf = EnvBuffers.allocate(n, len(REWARD_TERMS))
             self._make_params()
             self._copy_nominal_dynamics()
@@ -66,11 +68,7 @@ class CassieFootstepEnv(VecEnv):
         self.command_params = params.command_params(self.cfg)
         self.reward_params = params.reward_params(self.cfg, substeps)
         self.obs_params = params.observation_params(self.cfg, substeps)
-        self.reset_params = params.reset_params(self.cfg, self._mj_body_id(robot.PELVIS_BODY))
-
-    def _mj_body_id(self, name: str) -> int:
-        mjm = self.sim.solver.mj_model
-        return next(i for i in range(mjm.nbody) if mjm.body(i).name.endswith("_" + name))
+        self.reset_params = params.reset_params(self.cfg, self.sim.mujoco_body_id(robot.PELVIS_BODY))
 
     def _copy_nominal_dynamics(self) -> None:
         m = self.sim.solver.mjw_model

@@ -65,6 +65,7 @@ def reset_params(cfg: EnvCfg, pelvis_body: int) -> events.ResetParams:
     p.com_lo, p.com_hi = d.pelvis_com_offset
     p.delay_lo, p.delay_hi, p.nominal_delay = torque_delay_steps(cfg)
     p.joint_noise, p.pelvis_vel_noise = d.init_joint_noise, d.init_pelvis_vel
+    p.yaw_lo, p.yaw_hi = d.init_yaw
     p.pelvis_body = pelvis_body
     # On a test stand the pelvis pose is the weld's, so the start keeps it.
     p.free_base = int(not cfg.sim.test_stand)

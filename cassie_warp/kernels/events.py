@@ -31,6 +31,8 @@ class ResetParams:
     delay_hi: int
     joint_noise: float
     pelvis_vel_noise: float
+    yaw_lo: float
+    yaw_hi: float
     nominal_delay: int
     pelvis_body: int
     free_base: int
@@ -113,7 +115,7 @@ def reset_worlds(
         return
     rng = wp.rand_init(seed, (step_counter_in[0] * 2 + 3) * 1000003 + w)
 
-    yaw = wp.randf(rng, -3.14159265, 3.14159265)
+    yaw = wp.randf(rng, rp.yaw_lo, rp.yaw_hi)
     for i in range(standing_qpos.shape[0]):
         reset_qpos_out[w, i] = standing_qpos[i]
     if rp.free_base != 0:

@@ -173,6 +173,11 @@ class CassieSim:
         """(N, bodies_per_world) body transforms (position, quaternion xyzw), Newton's layout."""
         return self.state_0.body_q.reshape((self.num_worlds, self.bodies_per_world))
 
+    def mujoco_body_id(self, name: str) -> int:
+        """Index of a body of ours in the MuJoCo model the solver runs (Newton prefixes names)."""
+        mjm = self.solver.mj_model
+        return next(i for i in range(mjm.nbody) if mjm.body(i).name.endswith("_" + name))
+
     @property
     def graph_captured(self) -> bool:
         """Whether ``step`` replays a captured CUDA graph."""

@@ -11,9 +11,6 @@ from __future__ import annotations
 import copy
 import math
 
-import mujoco
-
-import cassie_warp.env as env_module
 from cassie_warp.config import EnvCfg
 from cassie_warp.env import CassieFootstepEnv
 from cassie_warp.sim2sim.mujoco_sim import MujocoCassieSim, MujocoOptions
@@ -32,26 +29,10 @@ class MujocoFootstepEnv(CassieFootstepEnv):
         # A finer timestep needs a longer delay line for the same randomized delay in seconds.
         longest = math.ceil(cfg.randomization.torque_delay[1] / cfg.sim.physics_dt - 1e-9)
         cfg.sim.torque_delay_max = max(cfg.sim.torque_delay_max, longest)
-        # The parent builds its simulator through this module-level name; swap it only while the
-        # parent's constructor runs.
-        original = env_module.CassieSim
-        env_module.CassieSim = self._make_sim
-        try:
-            super().__init__(cfg, device="cpu")
-        finally:
-            env_module.CassieSim = original
-        self._check_sim()
+        super().__init__(cfg, device="cpu", sim_factory=self._make_sim)
 
     def _make_sim(self, sim_cfg, num_worlds: int, device) -> MujocoCassieSim:
         return MujocoCassieSim(sim_cfg, num_worlds, self.mujoco_options)
-
-    def _check_sim(self) -> None:
-        if not isinstance(self.sim, MujocoCassieSim):
-            raise TypeError("CassieFootstepEnv no longer builds its simulator through cassie_warp.env.CassieSim")
-
-    def _mj_body_id(self, name: str) -> int:
-        self._check_sim()
-        return mujoco.mj_name2id(self.sim.model, mujoco.mjtObj.mjOBJ_BODY, name)
 
 
 def make_env(backend: str, cfg: EnvCfg, device: str | None = None, options: MujocoOptions | None = None):
@@ -63,15 +44,10 @@ def make_env(backend: str, cfg: EnvCfg, device: str | None = None, options: Mujo
     raise ValueError(f"unknown backend {backend!r}; choose one of {BACKENDS}")
 
 
-def use_clean_start(env: CassieFootstepEnv) -> None:
-    """Start every later episode from the standing pose at rest, facing +x (yaw 0).
-
-    The reset kernel's hip-joint and pelvis-velocity noise are switched off, and with
-    ``free_base = 0`` it keeps the standing pose's pelvis pose (zero yaw) instead of drawing a yaw.
-    Driven command modes already start at phase 0 with the per-world command buffer.
-    """
-    rp = env.reset_params
-    rp.joint_noise = 0.0
-    rp.pelvis_vel_noise = 0.0
-    rp.free_base = 0
-    env.reset_params = rp
+def clean_start(cfg: EnvCfg) -> EnvCfg:
+    """Start every episode from the standing pose at rest, facing +x: no hip-joint or pelvis
+    velocity noise and zero yaw. Driven command modes already start at phase 0."""
+    cfg.randomization.init_joint_noise = 0.0
+    cfg.randomization.init_pelvis_vel = 0.0
+    cfg.randomization.init_yaw = (0.0, 0.0)
+    return cfg

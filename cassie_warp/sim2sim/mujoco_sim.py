@@ -282,6 +282,9 @@ class MujocoCassieSim:
         )
 
     # ------------------------------------------------------------------ accessors
+    def mujoco_body_id(self, name: str) -> int:
+        return mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
+
     @property
     def physics_dt(self) -> float:
         return self.cfg.physics_dt

@@ -16,7 +16,7 @@ import numpy as np
 
 from cassie_warp import robot
 from cassie_warp.config import EnvCfg
-from cassie_warp.sim2sim.envs import use_clean_start
+from cassie_warp.sim2sim.envs import clean_start as clean_start_cfg
 
 TEST_KINDS = ("constant", "random", "sequence", "in_place", "push")
 # Push directions in the heading frame: forward, backward, left, right.
@@ -147,7 +147,7 @@ def group_env_cfg(base: EnvCfg, suite: SuiteCfg, mode: str, num_worlds: int, pol
     c.increment_length, c.increment_angle = suite.random_increment[0], math.radians(suite.random_increment[1])
     # Episodes outlast the run: a world's episode ends only when it falls.
     cfg.termination.episode_steps = policy_steps + 1
-    return cfg
+    return clean_start_cfg(cfg) if suite.clean_start else cfg
 
 
 @dataclass
@@ -157,13 +157,9 @@ class WorldRecord:
     fall_step: int | None = None
 
 
-def run_group(
-    env, policy, worlds: list[WorldPlan], policy_steps: int, clean_start: bool, on_step=None
-) -> list[WorldRecord]:
+def run_group(env, policy, worlds: list[WorldPlan], policy_steps: int, on_step=None) -> list[WorldRecord]:
     """Walk ``worlds`` for ``policy_steps`` policy steps; ``on_step(env, step)`` sees every step."""
     n = len(worlds)
-    if clean_start:
-        use_clean_start(env)
     env.set_constant_commands(np.array([w.command for w in worlds], dtype=np.float32))
     if env.cfg.commands.mode == "sequence":
         length = max(w.sequence.shape[1] for w in worlds)
@@ -261,7 +257,7 @@ def run_suite(make_env, make_policy, base_cfg: EnvCfg, suite: SuiteCfg, on_step=
         steps = round(max(t.duration for t in group) / dt)
         env = make_env(group_env_cfg(base_cfg, suite, mode, len(worlds), steps))
         hook = None if on_step is None else (lambda e, s, layout=layout: on_step(e, s, layout))
-        records = run_group(env, make_policy(env), worlds, steps, suite.clean_start, hook)
+        records = run_group(env, make_policy(env), worlds, steps, hook)
         k = 0
         for t in group:
             results[t.name] = score(t, records[k : k + len(t.worlds)], dt, suite.warmup_touchdowns)

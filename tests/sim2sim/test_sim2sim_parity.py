@@ -15,7 +15,7 @@ from cassie_warp import robot
 from cassie_warp.config import footstep_env_cfg
 from cassie_warp.env import CassieFootstepEnv
 from cassie_warp.sim.config import SimCfg
-from cassie_warp.sim2sim.envs import MujocoFootstepEnv, use_clean_start
+from cassie_warp.sim2sim.envs import MujocoFootstepEnv, clean_start
 from cassie_warp.sim2sim.model_diff import model_differences
 from cassie_warp.sim2sim.mujoco_sim import MujocoCassieSim, MujocoOptions, build_mj_model
 
@@ -93,10 +93,9 @@ def test_same_state_same_observation(envs):
 
 def test_short_walk_tracks_newton():
     """Same physics settings, zero actions: the two stay within float32 noise of each other."""
-    cfg = footstep_env_cfg(play=True, num_envs=2)
+    cfg = clean_start(footstep_env_cfg(play=True, num_envs=2))
     newton, mj = CassieFootstepEnv(cfg, device="cpu"), MujocoFootstepEnv(cfg)
     for env in (newton, mj):
-        use_clean_start(env)
         env.set_constant_commands(np.array([[0.3, 0.0], [0.0, 0.0]]))
         env.reset()
     assert np.allclose(newton.sim.qpos.numpy()[:, 3:7], [1, 0, 0, 0])
