@@ -113,9 +113,10 @@ def test_random_commands_table_and_determinism(policy, out_dir, tmp_path):
         assert t["stats"]["n"] == 6 and len(check_touchdowns(t["touchdowns"])) == 6
         assert t["increment_length"] == 0.7 and t["increment_angle_deg"] == 20.0
     assert list(data["summary"]["table"]["heuristic"]["±0.7 m, ±20°"]["paper"]) == [0.17, 0.10]
-    cfg.gamma_modes = ("heuristic",)
+    # All conditions share one environment, a block of worlds each.
+    assert data["tests"][0]["worlds"] == [0, 1] and data["tests"][1]["worlds"] == [2, 3]
     again = ex.run_random(context(policy, tmp_path), cfg)
-    assert again["tests"][0]["touchdowns"] == data["tests"][1]["touchdowns"]  # same seed, same run
+    assert again["tests"][1]["touchdowns"] == data["tests"][1]["touchdowns"]  # same seed, same run
 
 
 def test_constant_step_length(policy, out_dir):

@@ -8,7 +8,6 @@ the policy out, writes ``<out>/<name>.json`` and ``<out>/<name>.png`` and return
 
 from __future__ import annotations
 
-import gc
 import math
 import time
 from dataclasses import asdict, dataclass
@@ -191,45 +190,51 @@ def run_random(ctx: Context, cfg: RandomCfg) -> dict:
     if bad:
         raise ValueError(f"random.ranges: {bad} are not indices of the {len(RANDOM_RANGES)} ranges {RANDOM_RANGES}")
     t0 = time.perf_counter()
-    tests, table, meta = [], {}, None
     need = cfg.settle + cfg.footsteps
-    for gamma_mode in cfg.gamma_modes:
-        for r in cfg.ranges:
-            label, d_length, d_angle = RANDOM_RANGES[r]
-            max_steps = steps_for(ctx.settings, need + 2, 1.0 if gamma_mode == "fixed" else GAMMA_MIN)
-            env = make_env(
-                ctx.settings, cfg.worlds, max_steps, **random_test_commands(gamma_mode, r, cfg.min_increment)
-            )
-            env.set_constant_commands(np.tile([cfg.initial_length, 0.0], (cfg.worlds, 1)))
-            env.reset()
-            roll = rollout(env, ctx.policy, min_touchdowns=need, max_steps=max_steps, chunk=ctx.settings.sync_every)
-            td = roll.touchdowns.select(window(roll.touchdowns, 0, cfg.settle, cfg.footsteps))
-            stats = summary_stats(td.error)
-            paper = PAPER_RANDOM.get(gamma_mode, [None] * 4)[r]
-            per_world = [
-                float(td.error[td.world == w].mean()) if (td.world == w).any() else None for w in range(cfg.worlds)
-            ]
-            tests.append(
-                {
-                    "gamma_mode": gamma_mode,
-                    "range": label,
-                    "range_index": r,
-                    "increment_length": d_length,
-                    "increment_angle_deg": d_angle,
-                    "stats": stats,
-                    "paper": paper,
-                    "falls": int(roll.fell.sum()),
-                    "steps_run": roll.steps,
-                    "per_world_mean": per_world,
-                    "touchdowns": td.to_json(),
-                }
-            )
-            table.setdefault(gamma_mode, {})[label] = {"mean": stats["mean"], "std": stats["std"], "paper": paper}
-            ctx.log(f"  random {gamma_mode:9s} {label}: {report_pm(stats)} m, {roll.steps} steps, {roll.wall_s:.0f} s")
-            if meta is None:
-                meta = ctx.meta("random", env, 0.0)
-            del env
-            gc.collect()
+    # Every test in one environment: a block of worlds per (gamma rule, range), each world with
+    # its own rule and increment widths.
+    conditions = [(g, r) for g in cfg.gamma_modes for r in cfg.ranges]
+    n = cfg.worlds * len(conditions)
+    slowest = 1.0 if set(cfg.gamma_modes) == {"fixed"} else GAMMA_MIN
+    max_steps = steps_for(ctx.settings, need + 2, slowest)
+    env = make_env(ctx.settings, n, max_steps, **random_test_commands("fixed", 0, cfg.min_increment))
+    gammas = [g for g, _ in conditions for _ in range(cfg.worlds)]
+    widths = [
+        (RANDOM_RANGES[r][1], math.radians(RANDOM_RANGES[r][2])) for _, r in conditions for _ in range(cfg.worlds)
+    ]
+    env.set_command_rules(gammas, widths)
+    env.set_constant_commands(np.tile([cfg.initial_length, 0.0], (n, 1)))
+    env.reset()
+    roll = rollout(env, ctx.policy, min_touchdowns=need, max_steps=max_steps, chunk=ctx.settings.sync_every)
+    td_all = roll.touchdowns.select(window(roll.touchdowns, 0, cfg.settle, cfg.footsteps))
+    tests, table = [], {}
+    for k, (gamma_mode, r) in enumerate(conditions):
+        label, d_length, d_angle = RANDOM_RANGES[r]
+        block = np.arange(k * cfg.worlds, (k + 1) * cfg.worlds)
+        td = td_all.select(np.isin(td_all.world, block))
+        stats = summary_stats(td.error)
+        paper = PAPER_RANDOM.get(gamma_mode, [None] * 4)[r]
+        per_world = [float(td.error[td.world == w].mean()) if (td.world == w).any() else None for w in block]
+        tests.append(
+            {
+                "gamma_mode": gamma_mode,
+                "range": label,
+                "range_index": r,
+                "increment_length": d_length,
+                "increment_angle_deg": d_angle,
+                "worlds": block.tolist(),
+                "stats": stats,
+                "paper": paper,
+                "falls": int(roll.fell[block].sum()),
+                "steps_run": roll.steps,
+                "per_world_mean": per_world,
+                "touchdowns": td.to_json(),
+            }
+        )
+        table.setdefault(gamma_mode, {})[label] = {"mean": stats["mean"], "std": stats["std"], "paper": paper}
+        ctx.log(f"  random {gamma_mode:9s} {label}: {report_pm(stats)} m")
+    ctx.log(f"  random: {len(conditions)} tests x {cfg.worlds} worlds, {roll.steps} steps, {roll.wall_s:.0f} s")
+    meta = ctx.meta("random", env, 0.0)
     meta["wall_s"] = time.perf_counter() - t0
     fig = plots.random_bars(tests)
     payload = {
