@@ -52,6 +52,23 @@ def build_model(cfg: SimCfg, num_worlds: int, device: str) -> newton.Model:
     return builder.finalize(device=device)
 
 
+def allocate_interface(sim, num_worlds: int, torque_delay_max: int) -> None:
+    """The buffers every simulator behind the environment exposes (see ``CassieSim``)."""
+    n, nu = num_worlds, robot.NU
+    sim.pd_target = wp.array(np.tile(robot.NEUTRAL_MOTOR_POS, (n, 1)), dtype=float)
+    sim.kp = wp.array(np.tile(robot.PD_KP, (n, 1)), dtype=float)
+    sim.kd = wp.array(np.tile(robot.PD_KD, (n, 1)), dtype=float)
+    sim.torque_delay = wp.zeros(n, dtype=int)
+    sim.delay_line = wp.zeros((n, torque_delay_max + 1, nu), dtype=float)
+    sim.joint_torque = wp.zeros((n, nu), dtype=float)
+    sim.foot_force = wp.zeros((n, 2), dtype=float)
+    sim.foot_speed = wp.zeros((n, 2), dtype=float)
+    sim.foot_pos = wp.zeros((n, 2), dtype=wp.vec3)
+    sim.foot_vel = wp.zeros((n, 2), dtype=wp.vec3)
+    sim.reset_qpos = wp.zeros((n, robot.NQ), dtype=float)
+    sim.reset_qvel = wp.zeros((n, robot.NV), dtype=float)
+
+
 class CassieSim:
     """Batched Cassie simulation: PD setpoints in, MuJoCo-layout state and foot sensors out.
 
@@ -134,19 +151,8 @@ class CassieSim:
         self._geom_bodyid = wp.array(mjm.geom_bodyid.astype(np.int32), dtype=int)
 
     def _allocate(self) -> None:
-        n, nu = self.num_worlds, robot.NU
-        self.pd_target = wp.array(np.tile(robot.NEUTRAL_MOTOR_POS, (n, 1)), dtype=float)
-        self.kp = wp.array(np.tile(robot.PD_KP, (n, 1)), dtype=float)
-        self.kd = wp.array(np.tile(robot.PD_KD, (n, 1)), dtype=float)
-        self.torque_delay = wp.zeros(n, dtype=int)
-        self.delay_line = wp.zeros((n, self.cfg.torque_delay_max + 1, nu), dtype=float)
-        self.joint_torque = wp.zeros((n, nu), dtype=float)
-        self.foot_force = wp.zeros((n, 2), dtype=float)
-        self.foot_speed = wp.zeros((n, 2), dtype=float)
-        self.foot_pos = wp.zeros((n, 2), dtype=wp.vec3)
-        self.foot_vel = wp.zeros((n, 2), dtype=wp.vec3)
-        self.reset_qpos = wp.zeros((n, robot.NQ), dtype=float)
-        self.reset_qvel = wp.zeros((n, robot.NV), dtype=float)
+        n = self.num_worlds
+        allocate_interface(self, n, self.cfg.torque_delay_max)
         # Newton's solver reset takes one extra entry for the global world; it stays False.
         self._solver_mask = wp.zeros(n + 1, dtype=wp.bool)
         self.world_mask = self._solver_mask[:n]

@@ -22,7 +22,7 @@ from mujoco import batch as mj_batch
 from cassie_warp import robot
 from cassie_warp.sim import kernels
 from cassie_warp.sim.config import SimCfg
-from cassie_warp.sim.simulator import model_source
+from cassie_warp.sim.simulator import allocate_interface, model_source
 
 MJ_SOLVERS = {
     "newton": mujoco.mjtSolver.mjSOL_NEWTON,
@@ -226,18 +226,7 @@ class MujocoCassieSim:
 
     def _allocate(self) -> None:
         n, nu, m = self.num_worlds, robot.NU, self.model
-        self.pd_target = wp.array(np.tile(robot.NEUTRAL_MOTOR_POS, (n, 1)), dtype=float)
-        self.kp = wp.array(np.tile(robot.PD_KP, (n, 1)), dtype=float)
-        self.kd = wp.array(np.tile(robot.PD_KD, (n, 1)), dtype=float)
-        self.torque_delay = wp.zeros(n, dtype=int)
-        self.delay_line = wp.zeros((n, self.cfg.torque_delay_max + 1, nu), dtype=float)
-        self.joint_torque = wp.zeros((n, nu), dtype=float)
-        self.foot_force = wp.zeros((n, 2), dtype=float)
-        self.foot_speed = wp.zeros((n, 2), dtype=float)
-        self.foot_pos = wp.zeros((n, 2), dtype=wp.vec3)
-        self.foot_vel = wp.zeros((n, 2), dtype=wp.vec3)
-        self.reset_qpos = wp.zeros((n, robot.NQ), dtype=float)
-        self.reset_qvel = wp.zeros((n, robot.NV), dtype=float)
+        allocate_interface(self, n, self.cfg.torque_delay_max)
         self.world_mask = wp.zeros(n, dtype=wp.bool)
         self.qpos = wp.zeros((n, robot.NQ), dtype=float)
         self.qvel = wp.zeros((n, robot.NV), dtype=float)
