@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 import torch
-import warp as wp
 
 from cassie_warp import robot
 from cassie_warp.config import footstep_env_cfg

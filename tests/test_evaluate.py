@@ -4,15 +4,14 @@ Most runs weld the pelvis on a test stand: the untrained policy would fall befor
 touchdowns, and the clock still produces touchdowns whose errors can be checked. Pushes run free.
 """
 
-import importlib.util
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+from helpers import load_script
 
 from cassie_warp.evaluation import experiments as ex
 from cassie_warp.evaluation import hardware as hw
@@ -24,25 +23,12 @@ from cassie_warp.evaluation.runner import EvalSettings, make_env
 REPO = Path(__file__).resolve().parents[1]
 
 
-def _load(name: str, path: Path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-evaluate = _load("evaluate_task", REPO / "tasks" / "evaluate.py")
+evaluate = load_script("evaluate_task", REPO / "tasks" / "evaluate.py")
 
 
 @pytest.fixture(scope="module")
-def policy(tmp_path_factory) -> Path:
-    """A checkpoint after one tiny training iteration (untrained, but the real format)."""
-    train = _load("train_task_evaluate", REPO / "tasks" / "train.py")
-    args = train.TrainArgs(device="cpu", num_envs=2, max_iterations=1, run_dir=tmp_path_factory.mktemp("policy"))
-    args.ppo.num_steps_per_env = 4
-    args.ppo.num_mini_batches = 1
-    return train.main(args)
+def policy(tiny_checkpoint) -> Path:
+    return tiny_checkpoint
 
 
 @pytest.fixture(scope="module")

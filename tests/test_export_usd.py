@@ -1,13 +1,13 @@
 """USD export on CPU: a 1 s clip of 2 worlds under a tiny policy, read back with pxr and compared
 with what the simulator held during the rollout."""
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from pxr import Gf, Usd, UsdGeom
+
+from helpers import load_script
 
 from cassie_warp import robot
 from cassie_warp.usd_export import error_color, frame_stride, time_codes
@@ -15,29 +15,17 @@ from cassie_warp.usd_export import error_color, frame_stride, time_codes
 REPO = Path(__file__).resolve().parents[1]
 
 
-def _load(name: str, path: Path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-train = _load("train_task", REPO / "tasks" / "train.py")
-export_usd = _load("export_usd_tool", REPO / "tools" / "export_usd.py")
+export_usd = load_script("export_usd_tool", REPO / "tools" / "export_usd.py")
 
 SPACING = (0.0, 2.5, 0.0)
 FPS = 40.0
 
 
 @pytest.fixture(scope="module")
-def clip(tmp_path_factory):
+def clip(tmp_path_factory, tiny_checkpoint):
     """Export the clip and keep, at every policy step, the simulator's body poses and touchdowns."""
     root = tmp_path_factory.mktemp("usd")
-    args = train.TrainArgs(device="cpu", num_envs=2, max_iterations=1, run_dir=root / "run")
-    args.ppo.num_steps_per_env = 4
-    args.ppo.num_mini_batches = 1
-    checkpoint = train.main(args)
+    checkpoint = tiny_checkpoint
 
     seen = {"body_q": {}, "touchdowns": [], "heading": {}}
 

@@ -1,21 +1,17 @@
 """Training end to end on CPU: checkpoints, exact resume, export, and refusing bad checkpoints."""
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import pytest
 import torch
+from helpers import load_script
 
 from cassie_warp.policy import load_policy
 from cassie_warp.rl import CheckpointError, PPOCfg, check_compatible, interface_signature, read_checkpoint
 
 REPO = Path(__file__).resolve().parents[1]
-spec = importlib.util.spec_from_file_location("train_task", REPO / "tasks" / "train.py")
-train = importlib.util.module_from_spec(spec)
-sys.modules["train_task"] = train
-spec.loader.exec_module(train)
+train = load_script("train_task", REPO / "tasks" / "train.py")
 
 
 def tiny_args(run_dir: Path, **kw) -> "train.TrainArgs":

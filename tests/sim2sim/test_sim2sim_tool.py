@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -10,34 +9,21 @@ from pathlib import Path
 
 import pytest
 import torch
+from helpers import load_script
 
 REPO = Path(__file__).resolve().parents[2]
 
 
-def _load(name: str, path: Path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-sim2sim = _load("sim2sim_tool", REPO / "tools" / "sim2sim.py")
+sim2sim = load_script("sim2sim_tool", REPO / "tools" / "sim2sim.py")
 TOOL = REPO / "tools" / "sim2sim.py"
 # MuJoCo alone, one test, two seconds: the cheapest run that exercises the whole tool.
 QUICK = ["--no-newton", "--tests", "in_place", "--duration", "2", "--warmup", "0"]
 
 
 @pytest.fixture(scope="module")
-def tiny_policy(tmp_path_factory) -> Path:
-    """A policy exported after one tiny training iteration (untrained, but the real format)."""
-    train = _load("train_task_sim2sim", REPO / "tasks" / "train.py")
-    run_dir = tmp_path_factory.mktemp("run")
-    args = train.TrainArgs(device="cpu", num_envs=2, max_iterations=1, run_dir=run_dir)
-    args.ppo.num_steps_per_env = 4
-    args.ppo.num_mini_batches = 2
-    train.main(args)
-    return run_dir / "exported" / "policy.pt"
+def tiny_policy(tiny_checkpoint) -> Path:
+    """The exported TorchScript of the session's tiny policy."""
+    return tiny_checkpoint.parent / "exported" / "policy.pt"
 
 
 class _Falling(torch.nn.Module):
