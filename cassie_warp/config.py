@@ -74,6 +74,10 @@ class CommandCfg:
     """random_increment: increments moving the commanded point less than this [m] are redrawn."""
     heuristic_avg_weight: float = 0.3
     """heuristic: weight of the newest command in the moving average U_avg."""
+    heuristic_gamma: tuple[float, float] = (0.5, 1.5)
+    """heuristic: bounds on its gamma. Under training commands the raw rule is below 0.9 at 71 %
+    of touchdowns and 1.0 at 22 %, so bounds of [0.9, 1.3] would leave a switch between three
+    values (docs/RESULTS.md); a policy trained with the heuristic learns this wider range."""
     small_step: float = 0.1
     """Commands shorter than this [m] count as stepping in place for the progress reward."""
 
@@ -88,6 +92,7 @@ class CommandCfg:
         _check_range("commands.step_angle", self.step_angle, lower=-math.pi, upper=math.pi)
         _check_range("commands.swing_ratio", self.swing_ratio, lower=0.05, upper=0.95)
         _check_range("commands.gamma", self.gamma, lower=1e-3)
+        _check_range("commands.heuristic_gamma", self.heuristic_gamma, lower=1e-3)
         _check_range("commands.turn_rate", self.turn_rate)
         for name in ("fixed_gamma", "increment_length", "min_increment"):
             if getattr(self, name) < 0:
@@ -159,11 +164,16 @@ class ObservationCfg:
     """Half-width of the noise on joint positions [rad] (encoder noise)."""
     joint_vel_noise: float = 0.3
     """Half-width of the noise on joint velocities [rad/s]."""
+    clip: float = 100.0
+    """Every observation entry is clipped to +- this before it reaches the network (and its
+    normaliser); far above what a walking robot measures."""
 
     def validate(self) -> None:
         for name in ("ang_vel_noise", "quat_noise", "joint_pos_noise", "joint_vel_noise"):
             if getattr(self, name) < 0:
                 raise ValueError(f"observations.{name} must be non-negative")
+        if not self.clip > 0:
+            raise ValueError(f"observations.clip must be positive, got {self.clip}")
 
 
 @dataclass
@@ -207,8 +217,15 @@ class TerminationCfg:
     """A world whose pelvis tilts more than this [rad] from upright has fallen."""
     episode_steps: int = 300
     """Policy steps per episode (7.5 s at 40 Hz); reaching it is a time-out, not a failure."""
+    max_abs_qpos: float = 100.0
+    """A world with any |qpos| entry above this (m or rad) is unstable: reset and counted, never
+    learned from. A walking Cassie stays within a few metres/radians per episode."""
+    max_abs_qvel: float = 1000.0
+    """... or with any |qvel| entry above this (m/s or rad/s); normal motion stays far below."""
 
     def validate(self) -> None:
+        if not (self.max_abs_qpos > 0 and self.max_abs_qvel > 0):
+            raise ValueError("termination.max_abs_qpos and max_abs_qvel must be positive")
         if self.episode_steps < 1:
             raise ValueError(f"termination.episode_steps must be at least 1, got {self.episode_steps}")
         if not 0 < self.max_tilt <= math.pi:
@@ -249,10 +266,11 @@ class EnvCfg:
             )
 
 
-TRAINING_PHYSICS = {"physics_dt": 0.0025, "iterations": 4, "ls_iterations": 4}
-"""Physics settings for training: Euler at 400 Hz with 4 solver iterations stays within a few
-millimetres of the 2 kHz reference (docs/RESULTS.md, timestep study); sim-to-sim validation runs
-at 2 kHz."""
+TRAINING_PHYSICS = {"physics_dt": 0.00125, "iterations": 4, "ls_iterations": 4}
+"""Physics settings for training: Euler at 800 Hz with 4 solver iterations. Scripted motions stay
+within a few millimetres of the 2 kHz reference up to 2.5 ms (timestep study), but the falls and
+flailing of a learning policy diverge at 2.5 ms and not at 1.25 ms (tools/stability_study.py,
+docs/RESULTS.md); sim-to-sim validation runs at 2 kHz."""
 
 
 def footstep_env_cfg(play: bool = False, num_envs: int = 4096, fast_physics: bool = True) -> EnvCfg:

@@ -18,7 +18,7 @@ from cassie_warp.graph import GraphRunner
 from cassie_warp.kernels import actions as action_kernels
 from cassie_warp.kernels import commands, events, observations, rewards
 from cassie_warp.sim import CassieSim
-from cassie_warp.state import STAT_EPISODES, STAT_FALLS, STAT_NONFINITE, STAT_TOUCHDOWNS, EnvBuffers
+from cassie_warp.state import STAT_EPISODES, STAT_FALLS, STAT_UNSTABLE, STAT_TOUCHDOWNS, EnvBuffers
 
 from rsl_rl.env import VecEnv
 
@@ -196,6 +196,13 @@ class CassieFootstepEnv(VecEnv):
             outputs=[sim.pd_target],
         )
         sim.simulate()
+        t = self.cfg.termination
+        wp.launch(
+            events.flag_unstable,
+            dim=self.num_envs,
+            inputs=[t.max_abs_qpos, t.max_abs_qvel, sim.qpos, sim.qvel],
+            outputs=[b.unstable],
+        )
         wp.launch(
             commands.clock_and_commands,
             dim=self.num_envs,
@@ -204,12 +211,14 @@ class CassieFootstepEnv(VecEnv):
                 self.cfg.seed,
                 b.step_counter,
                 b.command_length_max,
+                b.cap_band,
                 sim.foot_pos,
                 b.constant_cmd,
                 b.sequence_cmd,
                 b.external_gamma,
                 b.increment,
                 b.gamma_rule,
+                b.unstable,
             ],
             outputs=[
                 b.phase,
@@ -228,6 +237,7 @@ class CassieFootstepEnv(VecEnv):
                 b.step_error,
                 b.stats,
                 b.step_error_sum,
+                b.near_cap,
             ],
         )
         wp.launch(
@@ -248,6 +258,7 @@ class CassieFootstepEnv(VecEnv):
                 b.target,
                 b.touchdown,
                 b.step_error,
+                b.unstable,
             ],
             outputs=[
                 b.prev_action,
@@ -260,13 +271,12 @@ class CassieFootstepEnv(VecEnv):
                 b.terms,
                 b.terminated,
                 b.time_out,
-                b.nonfinite,
             ],
         )
         wp.launch(
             events.select_resets,
             dim=self.num_envs,
-            inputs=[b.terminated, b.time_out, b.nonfinite],
+            inputs=[b.terminated, b.time_out, b.unstable],
             outputs=[sim.world_mask, b.stats],
         )
         self._reset_selected()
@@ -326,26 +336,33 @@ class CassieFootstepEnv(VecEnv):
         """
         stats = self.buf.stats.numpy().astype(np.float64)
         err = float(self.buf.step_error_sum.numpy()[0])
+        near_count, near_err = (float(x) for x in self.buf.near_cap.numpy())
         if clear:
             self.buf.stats.zero_()
             self.buf.step_error_sum.zero_()
+            self.buf.near_cap.zero_()
         if reduce_ranks:
-            packed = torch.tensor([*stats, err], dtype=torch.float64)
+            packed = torch.tensor([*stats, err, near_count, near_err], dtype=torch.float64)
             torch.distributed.all_reduce(packed)
-            stats, err = packed[:4].numpy(), float(packed[4])
+            stats, (err, near_count, near_err) = packed[:4].numpy(), packed[4:].tolist()
         episodes, touchdowns = int(stats[STAT_EPISODES]), int(stats[STAT_TOUCHDOWNS])
         return {
             "episodes": episodes,
             "falls": int(stats[STAT_FALLS]),
-            "nonfinite_resets": int(stats[STAT_NONFINITE]),
+            "unstable_resets": int(stats[STAT_UNSTABLE]),
             "touchdowns": touchdowns,
             "fall_rate": stats[STAT_FALLS] / episodes if episodes else float("nan"),
             "step_error_mean": err / touchdowns if touchdowns else float("nan"),
+            "near_cap_touchdowns": int(near_count),
+            "near_cap_step_error_mean": near_err / near_count if near_count else float("nan"),
         }
 
-    def set_command_length_max(self, length: float) -> None:
-        """Cap the length of sampled training commands (graph-safe: read on the device)."""
+    def set_command_length_max(self, length: float, band: float | None = None) -> None:
+        """Cap the length of sampled training commands (graph-safe: read on the device); commands
+        within ``band`` [m] below the cap count as near it in ``read_stats``."""
         self.buf.command_length_max.fill_(float(length))
+        if band is not None:
+            self.buf.cap_band.fill_(float(band))
 
     def set_constant_commands(self, commands: np.ndarray) -> None:
         """Per-world (L, theta) of the constant mode (and the first command of every driven mode);

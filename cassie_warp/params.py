@@ -23,6 +23,7 @@ def command_params(cfg: EnvCfg) -> commands.CommandParams:
     p.turn_lo, p.turn_hi = c.turn_rate
     p.fixed_gamma, p.fixed_ratio = c.fixed_gamma, c.fixed_swing_ratio
     p.min_increment, p.avg_weight = c.min_increment, c.heuristic_avg_weight
+    p.heuristic_lo, p.heuristic_hi = c.heuristic_gamma
     p.cycle_steps, p.policy_dt = cfg.clock.cycle_steps, cfg.sim.policy_dt
     return p
 
@@ -46,6 +47,7 @@ def observation_params(cfg: EnvCfg, substeps: int) -> observations.ObsParams:
     p.ang_vel_noise, p.quat_noise = o.ang_vel_noise, o.quat_noise
     p.joint_pos_noise, p.joint_vel_noise = o.joint_pos_noise, o.joint_vel_noise
     p.kappa_gain, p.force_scale, p.substeps = vonmises_cdf_gain(cfg.clock.kappa), cfg.rewards.force_scale, float(substeps)
+    p.clip = o.clip
     return p
 
 

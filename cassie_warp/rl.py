@@ -69,7 +69,9 @@ class PPOCfg:
 
 @dataclass
 class CurriculumCfg:
-    """Grow the longest training command as the policy masters shorter ones."""
+    """Grow the longest training command as the policy masters the longest ones it has now.
+
+    The paper trains without it (``--curriculum.enabled False``)."""
 
     enabled: bool = True
     """Start with short steps; without it every length of the range is trained from the start."""
@@ -77,26 +79,36 @@ class CurriculumCfg:
     """Initial cap on the command length L [m]."""
     increment: float = 0.05
     """Raise of the cap after an iteration that meets both criteria [m]."""
+    band: float = 0.1
+    """Touchdowns of commands within this of the cap [m] are the evidence: the mean over all lengths
+    would be dominated by short steps and hide how the longest ones go."""
+    min_touchdowns: int = 50
+    """An iteration with fewer touchdowns near the cap leaves the cap where it is."""
     max_fall_rate: float = 0.2
     """Raise the cap only while episodes end in a fall less often than this."""
     max_step_error: float = 0.2
-    """... and while the mean step error is below this [m]."""
+    """... and while the mean step error near the cap is below this [m]."""
 
     def validate(self) -> None:
-        if self.start_length < 0 or self.increment <= 0:
-            raise ValueError("curriculum.start_length must be >= 0 and curriculum.increment positive")
+        if self.start_length < 0 or self.increment <= 0 or self.band <= 0:
+            raise ValueError("curriculum.start_length must be >= 0, curriculum.increment and band positive")
+        if self.min_touchdowns < 1:
+            raise ValueError("curriculum.min_touchdowns must be at least 1")
 
 
 class CommandCurriculum:
     def __init__(self, cfg: CurriculumCfg, env, length_max: float, start: float | None = None):
         self.cfg, self.env, self.length_max = cfg, env, length_max
         self.length = length_max if not cfg.enabled else min(length_max, cfg.start_length if start is None else start)
-        env.set_command_length_max(self.length)
+        env.set_command_length_max(self.length, cfg.band)
 
     def update(self, stats: dict) -> None:
-        fall, err = stats["fall_rate"], stats["step_error_mean"]
-        good = (fall == fall and fall < self.cfg.max_fall_rate) and (err == err and err < self.cfg.max_step_error)
-        if self.cfg.enabled and good and self.length < self.length_max:
+        """Raise the cap after an iteration that fell rarely and stepped accurately near the cap;
+        an iteration without evidence (NaN: no touchdowns, or too few near the cap) changes nothing."""
+        fall, err = stats["fall_rate"], stats["near_cap_step_error_mean"]
+        enough = stats["near_cap_touchdowns"] >= self.cfg.min_touchdowns
+        good = enough and math.isfinite(fall) and fall < self.cfg.max_fall_rate and math.isfinite(err)
+        if self.cfg.enabled and good and err < self.cfg.max_step_error and self.length < self.length_max:
             self.length = min(self.length_max, self.length + self.cfg.increment)
             self.env.set_command_length_max(self.length)
 
@@ -183,6 +195,16 @@ def check_compatible(data: dict, expected: dict, path: str | os.PathLike) -> Non
         raise CheckpointError(f"checkpoint {path} does not match this environment/network ({detail})")
 
 
+def newest_checkpoint(run_dir: str | os.PathLike) -> Path | None:
+    """The ``model_<iteration>.pt`` of ``run_dir`` with the highest iteration, or None."""
+    found = []
+    for path in Path(run_dir).glob("model_*.pt"):
+        stem = path.stem.removeprefix("model_")
+        if stem.isdigit():
+            found.append((int(stem), path))
+    return max(found)[1] if found else None
+
+
 def atomic_write_bytes(path: str | os.PathLike, write) -> None:
     """Write through a temporary file in the same folder, then rename: a crash leaves the old file."""
     path = Path(path)
@@ -210,7 +232,12 @@ class ProgressLogger(Logger):
         self.curriculum = curriculum
         self.verbose = verbose
         self.start_time = time.time()
+        # Training time of the earlier pieces of a resumed run.
+        self.wall_clock_offset = 0.0
         self.history: list[dict] = []
+
+    def wall_clock(self) -> float:
+        return self.wall_clock_offset + time.time() - self.start_time
 
     def log(self, it, start_it, total_it, collect_time, learn_time, **kwargs):
         buffer = io.StringIO()
@@ -225,13 +252,14 @@ class ProgressLogger(Logger):
         row = {
             "iteration": it + 1,
             "samples": (it + 1) * samples,
-            "wall_clock_s": time.time() - self.start_time,
+            "wall_clock_s": self.wall_clock(),
             "steps_per_s": samples / max(collect_time + learn_time, 1e-9),
             "mean_reward": sum(rewards) / len(rewards) if rewards else math.nan,
             "mean_episode_length": sum(lengths) / len(lengths) if lengths else math.nan,
             "step_error_m": stats["step_error_mean"],
+            "near_cap_step_error_m": stats["near_cap_step_error_mean"],
             "fall_rate": stats["fall_rate"],
-            "nonfinite_resets": stats["nonfinite_resets"],
+            "unstable_resets": stats["unstable_resets"],
             "action_std": float(kwargs["action_std"].detach().mean()),
             "command_length_max": self.curriculum.length,
         }
@@ -242,12 +270,15 @@ class ProgressLogger(Logger):
                 f"it {it + 1:5d}/{total_it}  {row['steps_per_s']:9.0f} steps/s  ETA {eta / 60:5.1f} min  "
                 f"reward {row['mean_reward']:7.2f}  ep.len {row['mean_episode_length']:6.1f}  "
                 f"step err {row['step_error_m']:.3f} m  falls {row['fall_rate']:.3f}  std {row['action_std']:.2f}  "
-                f"L<={self.curriculum.length:.2f}",
+                f"L<={self.curriculum.length:.2f}  unstable {row['unstable_resets']}",
                 flush=True,
             )
             if self.writer is not None:
                 self.writer.add_scalar("Metrics/step_error_exact_m", row["step_error_m"], it)
                 self.writer.add_scalar("Metrics/fall_rate_exact", row["fall_rate"], it)
+                self.writer.add_scalar("Metrics/command_length_max", row["command_length_max"], it)
+                self.writer.add_scalar("Metrics/near_cap_step_error_m", row["near_cap_step_error_m"], it)
+                self.writer.add_scalar("Metrics/unstable_resets", row["unstable_resets"], it)
             if self.log_dir is not None:
                 with open(os.path.join(self.log_dir, "metrics.jsonl"), "a") as f:
                     f.write(json.dumps(row) + "\n")
@@ -312,6 +343,9 @@ class CassieRunner(OnPolicyRunner):
             "env_step_counter": int(self.env.buf.step_counter.numpy()[0]),
             "ppo_cfg": asdict(self.ppo_cfg),
             "command_length_max": self.curriculum.length,
+            "wall_clock_s": self.logger.wall_clock(),
+            "samples": (self.current_learning_iteration + 1) * self.cfg["num_steps_per_env"] * self.env.num_envs * self.gpu_world_size,
+            "latest_metrics": self.logger.history[-1] if self.logger.history else None,
         }
         atomic_write_bytes(path, lambda tmp: torch.save(saved, tmp))
         self.logger.save_model(path, self.current_learning_iteration)
@@ -324,6 +358,7 @@ class CassieRunner(OnPolicyRunner):
         counter = data["infos"].get("env_step_counter")
         if counter is not None:
             self.env.buf.step_counter.assign([counter])
+        self.logger.wall_clock_offset = float(data["infos"].get("wall_clock_s", 0.0))
         length = data["infos"].get("command_length_max")
         if length is not None:
             self.curriculum.length = length

@@ -12,7 +12,7 @@ from cassie_warp.kernels.observations import NUM_CRITIC_OBS, NUM_POLICY_OBS
 # Length of the per-foot command table of the sequence mode.
 SEQUENCE_CAPACITY = 64
 # Slots of the episode statistics counters (``EnvBuffers.stats``).
-STAT_EPISODES, STAT_FALLS, STAT_NONFINITE, STAT_TOUCHDOWNS = 0, 1, 2, 3
+STAT_EPISODES, STAT_FALLS, STAT_UNSTABLE, STAT_TOUCHDOWNS = 0, 1, 2, 3
 
 
 @dataclass
@@ -52,22 +52,24 @@ class EnvBuffers:
     episode_terms: wp.array  # (N, K) their sums over the episode so far
     terminated: wp.array  # (N,) float, 1 on a fall or a non-finite state
     time_out: wp.array  # (N,) float, 1 at the episode's last step
-    nonfinite: wp.array  # (N,) int, 1 where the state became non-finite this step
+    unstable: wp.array  # (N,) int, 1 where the state became non-finite or implausible this step
     stats: wp.array  # (4,) int counters: episodes, falls, non-finite resets, touchdowns
     step_error_sum: wp.array  # (1,) float sum of step errors since the counters were read [m]
+    near_cap: wp.array  # (2,) float touchdowns and their error sum [m] of commands near the length cap
     # Observations
     policy_obs: wp.array  # (N, 42)
     critic_obs: wp.array  # (N, NUM_CRITIC_OBS)
     # Random streams advance with this counter
     step_counter: wp.array  # (1,) int
     command_length_max: wp.array  # (1,) float cap on sampled command lengths [m] (a curriculum)
+    cap_band: wp.array  # (1,) float commands this close below the cap count as near it [m]
 
     @classmethod
     def allocate(cls, n: int, num_terms: int) -> EnvBuffers:
         vec2 = {"pending_cmd", "last_cmd", "cmd_average", "constant_cmd", "increment"}
         vec2_pair = {"foot_cmd", "target", "touchdown_pos"}
         vec3 = {"prev_pelvis_pos", "prev_pelvis_vel"}
-        ints = {"episode_step", "nonfinite", "gamma_rule"}
+        ints = {"episode_step", "unstable", "gamma_rule"}
         int_pair = {"touchdown", "td_count"}
         float_pair = {"step_error"}
         per_motor = {"action", "prev_action", "prev_torque"}
@@ -76,10 +78,12 @@ class EnvBuffers:
             "sequence_cmd": wp.zeros((n, 2, SEQUENCE_CAPACITY), dtype=wp.vec2),
             "stats": wp.zeros(4, dtype=int),
             "step_error_sum": wp.zeros(1, dtype=float),
+            "near_cap": wp.zeros(2, dtype=float),
             "policy_obs": wp.zeros((n, NUM_POLICY_OBS), dtype=float),
             "critic_obs": wp.zeros((n, NUM_CRITIC_OBS), dtype=float),
             "step_counter": wp.zeros(1, dtype=int),
             "command_length_max": wp.full(1, 1e6, dtype=float),
+            "cap_band": wp.full(1, 0.1, dtype=float),
         }
         arrays = {}
         for f in fields(cls):

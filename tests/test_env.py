@@ -90,7 +90,7 @@ def test_nonfinite_world_is_reset_and_counted():
     assert dones[2] == 1.0 and dones[:2].sum() == 0
     assert torch.isfinite(obs["policy"]).all() and torch.isfinite(obs["critic"]).all() and torch.isfinite(rew).all()
     assert np.isfinite(env.sim.qpos.numpy()).all() and np.isfinite(env.sim.qvel.numpy()).all()
-    assert env.read_stats()["nonfinite_resets"] == 1
+    assert env.read_stats()["unstable_resets"] == 1
 
 
 @pytest.mark.slow

@@ -51,7 +51,7 @@ def load_outputs(out_dir: Path, name: str) -> dict:
     assert data["plot"] == png.name
     meta = data["meta"]
     assert meta["experiment"] == name and meta["device"] == "cpu" and len(meta["policy"]["sha256"]) == 64
-    assert meta["physics"].startswith("training") and meta["physics_settings"]["physics_dt"] == 0.0025
+    assert meta["physics"].startswith("training") and meta["physics_settings"]["physics_dt"] == 0.00125
     assert meta["observation_noise"] is False and meta["dynamics_randomization"] is False
     assert meta["seeds"]["env"] == 0 and "FOOT_CENTER" in meta["touchdown_measurement"]
     return data

@@ -103,3 +103,55 @@ def test_too_few_worlds_for_the_mini_batches_is_refused(tmp_path):
     args.ppo.num_mini_batches = 4
     with pytest.raises(SystemExit, match="num-mini-batches"):
         train.main(args)
+
+
+def test_resume_auto_continues_the_newest_checkpoint(trained, tmp_path):
+    import shutil
+
+    run_dir, _ = trained
+    copy = tmp_path / "run"
+    shutil.copytree(run_dir, copy)
+    new = train.main(tiny_args(copy, resume=Path("auto")))
+    assert new.name == "model_3.pt" and read_checkpoint(new)["iter"] == 4
+    fresh = train.main(tiny_args(tmp_path / "empty", resume=Path("auto")))
+    assert fresh.name == "model_1.pt"
+    with pytest.raises(SystemExit, match="needs --run-dir"):
+        args = tiny_args(tmp_path)
+        args.run_dir, args.resume = None, Path("auto")
+        train.main(args)
+
+
+def test_snapshot_keeps_one_resumable_checkpoint_with_progress(trained, tmp_path):
+    snapshot_run = load_script("snapshot_run", REPO / "tools" / "snapshot_run.py")
+    run_dir, checkpoint = trained
+    dest = snapshot_run.snapshot(run_dir, "tiny", dest_root=tmp_path)
+    dest = snapshot_run.snapshot(run_dir, "tiny", dest_root=tmp_path)  # replaces, never accumulates
+    assert sorted(p.name for p in dest.iterdir()) == ["model.pt", "progress.json"]
+    progress = json.loads((dest / "progress.json").read_text())
+    assert progress["iteration"] == 2 and progress["samples"] == 2 * 4 * 2
+    assert progress["wall_clock_s"] > 0 and progress["latest_metrics"]["iteration"] == 2
+    resumed = train.main(tiny_args(tmp_path / "next", resume=dest / "model.pt"))
+    assert read_checkpoint(resumed)["iter"] == 4
+    assert read_checkpoint(resumed)["infos"]["wall_clock_s"] > progress["wall_clock_s"]
+
+
+class FakeEnv:
+    def __init__(self):
+        self.caps = []
+
+    def set_command_length_max(self, length, band=None):
+        self.caps.append(length)
+
+
+@pytest.mark.parametrize(
+    "near_error, near_count, fall_rate, raised",
+    [(0.15, 100, 0.1, True), (0.25, 100, 0.1, False), (float("nan"), 0, 0.1, False), (0.15, 10, 0.1, False), (0.15, 100, 0.5, False)],
+)
+def test_curriculum_gates_on_the_commands_near_the_cap(near_error, near_count, fall_rate, raised):
+    from cassie_warp.rl import CommandCurriculum, CurriculumCfg
+
+    env = FakeEnv()
+    cur = CommandCurriculum(CurriculumCfg(start_length=0.3, increment=0.05), env, 0.8)
+    # The mean over all lengths is good in every case: only the near-cap evidence decides.
+    cur.update({"fall_rate": fall_rate, "step_error_mean": 0.05, "near_cap_step_error_mean": near_error, "near_cap_touchdowns": near_count})
+    assert cur.length == pytest.approx(0.35 if raised else 0.3)

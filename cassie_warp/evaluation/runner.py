@@ -26,7 +26,7 @@ class EvalSettings:
     seed: int = 0
     """Seed of the environment's random draws (initial joint noise and heading, sampled increments)."""
     reference_physics: bool = False
-    """Physics at the 2 kHz reference settings instead of the training settings (400 Hz)."""
+    """Physics at the 2 kHz reference settings instead of the training settings (800 Hz)."""
     obs_noise: bool = False
     """Keep the training observation noise."""
     randomize_dynamics: bool = False

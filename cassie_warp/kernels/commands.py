@@ -11,6 +11,7 @@ from __future__ import annotations
 import warp as wp
 
 from cassie_warp.kernels.clock import advance_phase, crossed_touchdown, leg_phase
+from cassie_warp.kernels.rng import STREAM_COMMANDS, stream
 from cassie_warp.kernels.wmath import PI, rotate2, wrap_angle
 
 wp.set_module_options({"enable_backward": False})
@@ -45,6 +46,8 @@ class CommandParams:
     fixed_ratio: float
     min_increment: float
     avg_weight: float
+    heuristic_lo: float
+    heuristic_hi: float
     cycle_steps: float
     policy_dt: float
 
@@ -69,8 +72,9 @@ def gamma_linear(length: float, length_max: float, gamma_min: float, gamma_max: 
 
 @wp.func
 def gamma_heuristic(average: wp.vec2, target: wp.vec2) -> float:
-    """The paper's step-frequency heuristic from the moving-average command and the new target."""
-    delta = wp.length(target - average)
+    """The paper's step-frequency heuristic from the moving-average command and the new target
+    (both polar, (L, theta); the angle difference is wrapped, so that -pi and pi are one direction)."""
+    delta = wp.length(wp.vec2(target[0] - average[0], wrap_angle(target[1] - average[1])))
     if delta < 0.2:
         return 1.0
     if average[0] >= target[0] and wp.abs(wrap_angle(average[1] - target[1])) <= PI / 10.0:
@@ -79,27 +83,30 @@ def gamma_heuristic(average: wp.vec2, target: wp.vec2) -> float:
 
 
 @wp.func
-def sample_command(rng: wp.uint32, p: CommandParams, length_max: float) -> wp.vec2:
-    """A training command; ``length_max`` (a curriculum's current limit) caps L."""
+def sample_command(rng: wp.uint32, p: CommandParams, length_max: float):
+    """A training command and the advanced random state; ``length_max`` (a curriculum's
+    current limit) caps L."""
     hi = wp.max(wp.min(p.length_hi, length_max), p.length_lo)
-    return wp.vec2(wp.randf(rng, p.length_lo, hi), wp.randf(rng, p.angle_lo, p.angle_hi))
+    length = wp.randf(rng, p.length_lo, hi)
+    angle = wp.randf(rng, p.angle_lo, p.angle_hi)
+    return wp.vec2(length, angle), rng
 
 
 @wp.func
-def increment_command(previous: wp.vec2, half_width: wp.vec2, rng: wp.uint32, p: CommandParams) -> wp.vec2:
-    """U_next = U_prev + dU, dU uniform within +-half_width (L [m], theta [rad]); redraw an
-    increment that moves the command by less than ``min_increment`` metres; keep L in range."""
+def increment_command(previous: wp.vec2, half_width: wp.vec2, rng: wp.uint32, p: CommandParams):
+    """U_next = U_prev + dU, dU uniform within +-half_width (L [m], theta [rad]), and the advanced
+    random state; an increment that moves the command by less than ``min_increment`` metres is
+    redrawn; L stays in range."""
     best = previous
+    found = int(0)
     for _ in range(16):
-        du = wp.vec2(
-            wp.randf(rng, -half_width[0], half_width[0]),
-            wp.randf(rng, -half_width[1], half_width[1]),
-        )
-        candidate = wp.vec2(wp.clamp(previous[0] + du[0], p.length_lo, p.length_hi), wrap_angle(previous[1] + du[1]))
-        best = candidate
-        if wp.length(command_point(candidate) - command_point(previous)) >= p.min_increment:
-            return candidate
-    return best
+        if found == 0:
+            du_length = wp.randf(rng, -half_width[0], half_width[0])
+            du_angle = wp.randf(rng, -half_width[1], half_width[1])
+            best = wp.vec2(wp.clamp(previous[0] + du_length, p.length_lo, p.length_hi), wrap_angle(previous[1] + du_angle))
+            if wp.length(command_point(best) - command_point(previous)) >= p.min_increment:
+                found = 1
+    return best, rng
 
 
 @wp.func
@@ -114,15 +121,17 @@ def next_command(
     constant_cmd: wp.array[wp.vec2],
     sequence_cmd: wp.array3d[wp.vec2],
     sequence_index: int,
-) -> wp.vec2:
+):
+    """The command a touchdown issues, and the advanced random state."""
+    command = pending
     if p.mode == MODE_CONSTANT:
-        return constant_cmd[world]
-    if p.mode == MODE_SEQUENCE:
+        command = constant_cmd[world]
+    elif p.mode == MODE_SEQUENCE:
         n = sequence_cmd.shape[2]
-        return sequence_cmd[world, foot, wp.min(sequence_index, n - 1)]
-    if p.mode == MODE_RANDOM_INCREMENT:
-        return increment_command(previous, increment, rng, p)
-    return pending
+        command = sequence_cmd[world, foot, wp.min(sequence_index, n - 1)]
+    elif p.mode == MODE_RANDOM_INCREMENT:
+        command, rng = increment_command(previous, increment, rng, p)
+    return command, rng
 
 
 @wp.kernel
@@ -132,6 +141,7 @@ def clock_and_commands(
     seed: int,
     step_counter_in: wp.array[int],
     length_max_in: wp.array[float],
+    cap_band_in: wp.array[float],
     # Inputs:
     foot_pos_in: wp.array2d[wp.vec3],
     constant_cmd_in: wp.array[wp.vec2],
@@ -139,6 +149,7 @@ def clock_and_commands(
     external_gamma_in: wp.array[float],
     increment_in: wp.array[wp.vec2],
     gamma_rule_in: wp.array[int],
+    unstable_in: wp.array[int],
     # State (read and updated):
     phase: wp.array[float],
     gamma: wp.array[float],
@@ -157,10 +168,15 @@ def clock_and_commands(
     step_error_out: wp.array2d[float],
     stats_out: wp.array[int],
     step_error_sum_out: wp.array[float],
+    near_cap_out: wp.array[float],
 ):
-    """Advance the clock; at each foot's touchdown measure its step error and issue its next command."""
+    """Advance the clock; at each foot's touchdown measure its step error and issue its next command.
+
+    ``near_cap_out`` accumulates (touchdowns, error sum) of commands within ``cap_band_in`` of the
+    longest length now sampled: a length curriculum's evidence. An unstable world (reset in this
+    step) measures nothing."""
     w = wp.tid()
-    rng = wp.rand_init(seed, (step_counter_in[0] * 2 + 1) * 1000003 + w)
+    rng = stream(seed, STREAM_COMMANDS, step_counter_in[0], w)
     heading[w] = heading[w] + turn_rate[w] * p.policy_dt
     old_phase = phase[w]
     new_phase = advance_phase(old_phase, gamma[w], p.cycle_steps)
@@ -168,7 +184,7 @@ def clock_and_commands(
     for foot in range(2):
         touchdown_out[w, foot] = 0
         step_error_out[w, foot] = 0.0
-        if not crossed_touchdown(leg_phase(old_phase, foot), leg_phase(new_phase, foot)):
+        if unstable_in[w] != 0 or not crossed_touchdown(leg_phase(old_phase, foot), leg_phase(new_phase, foot)):
             continue
         xy = wp.vec2(foot_pos_in[w, foot][0], foot_pos_in[w, foot][1])
         error = wp.length(xy - target[w, foot])
@@ -177,7 +193,10 @@ def clock_and_commands(
         step_error_out[w, foot] = error
         wp.atomic_add(stats_out, 3, 1)
         wp.atomic_add(step_error_sum_out, 0, error)
-        command = next_command(
+        if foot_cmd[w, foot][0] >= wp.min(length_max_in[0], p.length_hi) - cap_band_in[0]:
+            wp.atomic_add(near_cap_out, 0, 1.0)
+            wp.atomic_add(near_cap_out, 1, error)
+        command, rng = next_command(
             w,
             foot,
             p,
@@ -196,8 +215,7 @@ def clock_and_commands(
         elif rule == GAMMA_LINEAR:
             gamma[w] = gamma_linear(command[0], p.length_hi, p.gamma_lo, p.gamma_hi)
         elif rule == GAMMA_HEURISTIC:
-            # The policy only knows the gamma range it was trained on.
-            gamma[w] = wp.clamp(gamma_heuristic(cmd_average[w], command), p.gamma_lo, p.gamma_hi)
+            gamma[w] = wp.clamp(gamma_heuristic(cmd_average[w], command), p.heuristic_lo, p.heuristic_hi)
             cmd_average[w] = (1.0 - p.avg_weight) * cmd_average[w] + p.avg_weight * command
         elif rule == GAMMA_EXTERNAL:
             gamma[w] = external_gamma_in[w]
@@ -209,5 +227,6 @@ def clock_and_commands(
         swing_ratio[w] = wp.randf(rng, p.ratio_lo, p.ratio_hi)
         if gamma_rule_in[w] == GAMMA_SAMPLED:
             gamma[w] = wp.randf(rng, p.gamma_lo, p.gamma_hi)
-        pending_cmd[w] = sample_command(rng, p, length_max_in[0])
+        pending, rng = sample_command(rng, p, length_max_in[0])
+        pending_cmd[w] = pending
         turn_rate[w] = wp.randf(rng, p.turn_lo, p.turn_hi)

@@ -12,6 +12,7 @@ from cassie_warp.kernels.commands import (
     command_offset,
     sample_command,
 )
+from cassie_warp.kernels.rng import STREAM_RESET, stream
 
 wp.set_module_options({"enable_backward": False})
 
@@ -44,22 +45,49 @@ def half_angle_yaw_wxyz(yaw: float) -> wp.vec4:
 
 
 @wp.kernel
+def flag_unstable(
+    # Params:
+    max_abs_qpos: float,
+    max_abs_qvel: float,
+    # Inputs:
+    qpos_in: wp.array2d[float],
+    qvel_in: wp.array2d[float],
+    # Out:
+    unstable_out: wp.array[int],
+):
+    """Flag worlds whose state is non-finite or physically implausible: a diverging simulation
+    stays finite for a while (|qpos| ~ 1e6 was seen), and such values must reach neither the
+    step error, the reward nor the observation normaliser."""
+    w = wp.tid()
+    bad = int(0)
+    for i in range(qpos_in.shape[1]):
+        x = qpos_in[w, i]
+        if not (wp.isfinite(x) and wp.abs(x) <= max_abs_qpos):
+            bad = 1
+    for i in range(qvel_in.shape[1]):
+        v = qvel_in[w, i]
+        if not (wp.isfinite(v) and wp.abs(v) <= max_abs_qvel):
+            bad = 1
+    unstable_out[w] = bad
+
+
+@wp.kernel
 def select_resets(
     # Inputs:
     terminated_in: wp.array[float],
     time_out_in: wp.array[float],
-    nonfinite_in: wp.array[int],
+    unstable_in: wp.array[int],
     # Out:
     world_mask_out: wp.array[wp.bool],
     stats_out: wp.array[int],
 ):
-    """Mark finished worlds for reset; count episodes, falls and non-finite states (stats 0, 1, 2)."""
+    """Mark finished worlds for reset; count episodes, falls and unstable states (stats 0, 1, 2)."""
     w = wp.tid()
     done = terminated_in[w] > 0.0 or time_out_in[w] > 0.0
     world_mask_out[w] = done
     if done:
         wp.atomic_add(stats_out, 0, 1)
-        if nonfinite_in[w] != 0:
+        if unstable_in[w] != 0:
             wp.atomic_add(stats_out, 2, 1)
         elif terminated_in[w] > 0.0:
             wp.atomic_add(stats_out, 1, 1)
@@ -113,7 +141,7 @@ def reset_worlds(
     w = wp.tid()
     if not world_mask_in[w]:
         return
-    rng = wp.rand_init(seed, (step_counter_in[0] * 2 + 3) * 1000003 + w)
+    rng = stream(seed, STREAM_RESET, step_counter_in[0], w)
 
     yaw = wp.randf(rng, rp.yaw_lo, rp.yaw_hi)
     for i in range(standing_qpos.shape[0]):
@@ -134,21 +162,22 @@ def reset_worlds(
     for i in range(2):
         reset_qvel_out[w, i] = float(rp.free_base) * wp.randf(rng, -rp.pelvis_vel_noise, rp.pelvis_vel_noise)
 
+    # Every body, joint and geom draws its own factor, as on a robot whose parts vary independently.
     if rp.randomize != 0:
         torque_delay_out[w] = wp.randi(rng, rp.delay_lo, rp.delay_hi + 1)
-        mass_scale = wp.randf(rng, rp.mass_lo, rp.mass_hi)
         for b in range(nominal_mass.shape[0]):
+            mass_scale = wp.randf(rng, rp.mass_lo, rp.mass_hi)
             body_mass_out[w, b] = nominal_mass[b] * mass_scale
             body_inertia_out[w, b] = nominal_inertia[b] * mass_scale
             body_ipos_out[w, b] = nominal_ipos[b]
-        com = wp.vec3(wp.randf(rng, rp.com_lo, rp.com_hi), wp.randf(rng, rp.com_lo, rp.com_hi), wp.randf(rng, rp.com_lo, rp.com_hi))
-        body_ipos_out[w, rp.pelvis_body] = nominal_ipos[rp.pelvis_body] + com
-        damping_scale = wp.randf(rng, rp.damping_lo, rp.damping_hi)
+        com_x = wp.randf(rng, rp.com_lo, rp.com_hi)
+        com_y = wp.randf(rng, rp.com_lo, rp.com_hi)
+        com_z = wp.randf(rng, rp.com_lo, rp.com_hi)
+        body_ipos_out[w, rp.pelvis_body] = nominal_ipos[rp.pelvis_body] + wp.vec3(com_x, com_y, com_z)
         for d in range(nominal_damping.shape[0]):
-            dof_damping_out[w, d] = nominal_damping[d] * damping_scale
-        friction_scale = wp.randf(rng, rp.friction_lo, rp.friction_hi)
+            dof_damping_out[w, d] = nominal_damping[d] * wp.randf(rng, rp.damping_lo, rp.damping_hi)
         for g in range(nominal_friction.shape[0]):
-            geom_friction_out[w, g] = nominal_friction[g] * friction_scale
+            geom_friction_out[w, g] = nominal_friction[g] * wp.randf(rng, rp.friction_lo, rp.friction_hi)
     else:
         torque_delay_out[w] = rp.nominal_delay
 
@@ -163,7 +192,7 @@ def reset_worlds(
         gamma = cp.fixed_gamma
     # Training starts anywhere in the cycle with a random command; driven modes start from the
     # per-world command buffer at phase 0 (the left foot has just touched down).
-    command = sample_command(rng, cp, length_max_in[0])
+    command, rng = sample_command(rng, cp, length_max_in[0])
     phase = wp.randf(rng)
     if cp.mode != MODE_TRAIN:
         command = constant_cmd_in[w]

@@ -21,6 +21,7 @@ from __future__ import annotations
 import warp as wp
 
 from cassie_warp.kernels.clock import clock_signal, expected_swing, leg_phase
+from cassie_warp.kernels.rng import STREAM_OBSERVATIONS, stream
 from cassie_warp.kernels.wmath import quat_from_wxyz, rotate2, yaw_quat
 
 wp.set_module_options({"enable_backward": False})
@@ -60,6 +61,7 @@ class ObsParams:
     kappa_gain: float
     force_scale: float
     substeps: float
+    clip: float
 
 
 @wp.func
@@ -148,7 +150,7 @@ def compute_observations(
         last_cmd_in[w],
         critic_obs_out,
     )
-    rng = wp.rand_init(seed, (step_counter_in[0] * 2 + 2) * 1000003 + w)
+    rng = stream(seed, STREAM_OBSERVATIONS, step_counter_in[0], w)
     for i in range(NUM_POLICY_OBS):
         value = critic_obs_out[w, i]
         if p.noise != 0:
@@ -162,7 +164,7 @@ def compute_observations(
             elif i < 35:
                 half = p.joint_vel_noise
             value += half * wp.randf(rng, -1.0, 1.0)
-        policy_obs_out[w, i] = value
+        policy_obs_out[w, i] = wp.clamp(value, -p.clip, p.clip)
 
     k = int(NUM_POLICY_OBS)
     pelvis = wp.vec3(qpos_in[w, 0], qpos_in[w, 1], qpos_in[w, 2])
@@ -194,3 +196,6 @@ def compute_observations(
         critic_obs_out[w, k + 2 + foot] = foot_speed_sum_in[w, foot] / p.substeps
         critic_obs_out[w, k + 4 + foot] = expected_swing(leg_phase(phase_in[w], foot), swing_ratio_in[w], p.kappa_gain)
     critic_obs_out[w, k + 6] = gamma_in[w]
+    # A bound on every input keeps one wild value from swamping the running normaliser.
+    for i in range(critic_obs_out.shape[1]):
+        critic_obs_out[w, i] = wp.clamp(critic_obs_out[w, i], -p.clip, p.clip)

@@ -99,14 +99,6 @@ def step_term(touchdown: int, step_error: float, scale: float) -> float:
     return wp.exp(-scale * step_error)
 
 
-@wp.func
-def row_finite(a: wp.array2d[float], row: int) -> bool:
-    for i in range(a.shape[1]):
-        if not wp.isfinite(a[row, i]):
-            return False
-    return True
-
-
 @wp.kernel
 def compute_rewards(
     # Params:
@@ -125,6 +117,7 @@ def compute_rewards(
     target_in: wp.array2d[wp.vec2],
     touchdown_in: wp.array2d[int],
     step_error_in: wp.array2d[float],
+    unstable_in: wp.array[int],
     # State (read and updated):
     prev_action: wp.array2d[float],
     prev_torque: wp.array2d[float],
@@ -137,20 +130,17 @@ def compute_rewards(
     terms_out: wp.array2d[float],
     terminated_out: wp.array[float],
     time_out_out: wp.array[float],
-    nonfinite_out: wp.array[int],
 ):
     w = wp.tid()
     episode_step[w] = episode_step[w] + 1
-    finite = row_finite(qpos_in, w) and row_finite(qvel_in, w)
-    if not finite:
-        nonfinite_out[w] = 1
+    # An unstable state is no experience to learn from: no reward, and the world is reset.
+    if unstable_in[w] != 0:
         terminated_out[w] = 1.0
         time_out_out[w] = 0.0
         reward_out[w] = 0.0
         for k in range(NUM_TERMS):
             terms_out[w, k] = 0.0
         return
-    nonfinite_out[w] = 0
 
     pelvis = wp.vec3(qpos_in[w, 0], qpos_in[w, 1], qpos_in[w, 2])
     q = quat_from_wxyz(qpos_in[w, 3], qpos_in[w, 4], qpos_in[w, 5], qpos_in[w, 6])

@@ -218,6 +218,18 @@ def clear_masked_rows(
 
 
 @wp.kernel
+def zero_nonfinite_masked_rows(
+    # In:
+    mask_in: wp.array[wp.bool],
+    # Out:
+    rows_out: wp.array2d[float],
+):
+    world, i = wp.tid()
+    if mask_in[world] and not wp.isfinite(rows_out[world, i]):
+        rows_out[world, i] = 0.0
+
+
+@wp.kernel
 def clear_masked_delay_line(
     # In:
     mask_in: wp.array[wp.bool],

@@ -11,20 +11,14 @@ from cassie_warp.params import command_params as make_params
 from cassie_warp.state import EnvBuffers
 
 
-def run_stage(p, b: EnvBuffers, foot_pos: wp.array, step: int):
+def run_stage(p, b: EnvBuffers, foot_pos: wp.array, step: int, seed: int = 7):
     b.step_counter.assign([step])
-    wp.launch(
-        commands.clock_and_commands,
-        dim=b.phase.shape[0],
-        inputs=[
-            p, 7, b.step_counter, b.command_length_max, foot_pos, b.constant_cmd, b.sequence_cmd, b.external_gamma,
-            b.increment, b.gamma_rule,
-        ],
-        outputs=[
-            b.phase, b.gamma, b.swing_ratio, b.heading, b.turn_rate, b.pending_cmd, b.foot_cmd, b.last_cmd,
-            b.cmd_average, b.target, b.td_count, b.touchdown, b.touchdown_pos, b.step_error, b.stats, b.step_error_sum,
-        ],
-    )  # fmt: skip
+    named = {"p": p, "seed": seed, "length_max": b.command_length_max, "foot_pos": foot_pos}
+    args = []
+    for arg in commands.clock_and_commands.adj.args:
+        name = arg.label.removesuffix("_in").removesuffix("_out")
+        args.append(named[name] if name in named else getattr(b, name))
+    wp.launch(commands.clock_and_commands, dim=b.phase.shape[0], inputs=args)
 
 
 def test_resampling_rate_and_only_at_touchdown():
@@ -103,6 +97,33 @@ def test_gamma_modes_at_touchdown(gamma_mode):
     expected = {
         "fixed": 1.0,
         "linear": (1 - 0.6 / 0.8) * 0.4 + 0.9,
-        "heuristic": float(np.clip(1 / (0.8 + 0.5) ** 2, 0.9, 1.3)),
+        "heuristic": float(np.clip(1 / (0.8 + 0.5) ** 2, *cfg.commands.heuristic_gamma)),
     }[gamma_mode]
     assert np.allclose(b.gamma.numpy(), expected, atol=1e-5)
+
+
+def test_near_cap_statistics_count_only_commands_close_to_the_cap():
+    n = 64
+    cfg = EnvCfg()
+    p = make_params(cfg)
+    p.resample_prob = 0.0
+    b = EnvBuffers.allocate(n, 10)
+    b.command_length_max.fill_(0.5)
+    b.cap_band.fill_(0.1)
+    lengths = np.linspace(0.0, 0.5, n).astype(np.float32)
+    foot_cmd = np.zeros((n, 2, 2), np.float32)
+    foot_cmd[:, 0, 0] = lengths
+    b.foot_cmd.assign(foot_cmd)
+    target = np.zeros((n, 2, 2), np.float32)
+    target[:, 0, 0] = 0.3  # the left foot lands 0.3 m from its target
+    b.target.assign(target)
+    b.gamma.fill_(1.0)
+    b.phase.fill_(0.999)
+    unstable = np.zeros(n, np.int32)
+    unstable[-1] = 1  # an unstable world measures nothing
+    b.unstable.assign(unstable)
+    run_stage(p, b, wp.zeros((n, 2), dtype=wp.vec3), 0)
+    near = (lengths >= 0.4 - 1e-6) & (unstable == 0)
+    count, err = b.near_cap.numpy()
+    assert count == near.sum() and err == pytest.approx(0.3 * near.sum(), rel=1e-5)
+    assert b.stats.numpy()[3] == n - 1 and b.touchdown.numpy()[-1].sum() == 0

@@ -1,6 +1,6 @@
 """The C MuJoCo pipeline against the Newton environment: same kernels, same observations, same resets.
 
-Both environments run the training physics here (400 Hz, so that Newton on the CPU is quick); the
+Both environments run the training physics here (800 Hz, so that Newton on the CPU is quick); the
 MuJoCo side follows the environment's SimCfg unless its options say otherwise.
 """
 

@@ -1,0 +1,74 @@
+"""Keep a training run's newest checkpoint in the repository, so that it can be continued anywhere.
+
+Copies the newest ``model_<it>.pt`` of ``--run-dir`` (optimizer and normaliser included) to
+``assets/policies/wip/<name>/model.pt``, replacing the one before, with ``progress.json``: the
+iteration, samples and training wall-clock so far, the GPU, the git commit, the latest metrics and
+the command that continues the run.
+
+    python tools/snapshot_run.py --run-dir runs/base --name base
+    # later, on any machine:
+    python tasks/train.py --resume assets/policies/wip/base/model.pt --run-dir runs/base ...
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from cassie_warp.rl import CheckpointError, atomic_write_bytes, atomic_write_json, newest_checkpoint, read_checkpoint  # noqa: E402
+
+
+def snapshot(run_dir: Path, name: str, dest_root: Path = REPO / "assets" / "policies" / "wip") -> Path:
+    checkpoint = newest_checkpoint(run_dir)
+    if checkpoint is None:
+        raise CheckpointError(f"no model_<iteration>.pt in {run_dir}")
+    data = read_checkpoint(checkpoint)
+    infos = data["infos"]
+    config_path = run_dir / "config.json"
+    config = json.loads(config_path.read_text()) if config_path.is_file() else {}
+    dest = dest_root / name
+    atomic_write_bytes(dest / "model.pt", lambda tmp: shutil.copyfile(checkpoint, tmp))
+    progress = {
+        "name": name,
+        "iteration": int(data["iter"]),
+        "samples": infos.get("samples"),
+        "wall_clock_s": infos.get("wall_clock_s"),
+        "command_length_max": infos.get("command_length_max"),
+        "latest_metrics": infos.get("latest_metrics"),
+        "gpu": config.get("gpu"),
+        "device": config.get("device"),
+        "git_commit": config.get("git_commit"),
+        "train_args": config.get("args"),
+        "source_checkpoint": checkpoint.name,
+        "continue_with": f"python tasks/train.py --resume {dest.relative_to(REPO) if dest.is_relative_to(REPO) else dest}/model.pt "
+        f"--run-dir {run_dir} (plus the run's options in train_args)",
+    }
+    atomic_write_json(dest / "progress.json", progress)
+    return dest
+
+
+def main(argv=None) -> Path:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--run-dir", type=Path, required=True)
+    parser.add_argument("--name", required=True, help="folder under assets/policies/wip/")
+    parser.add_argument("--dest-root", type=Path, default=REPO / "assets" / "policies" / "wip")
+    args = parser.parse_args(argv)
+    if not args.run_dir.is_dir():
+        parser.exit(2, f"snapshot_run: --run-dir not found: {args.run_dir}\n")
+    try:
+        dest = snapshot(args.run_dir, args.name, args.dest_root)
+    except CheckpointError as exc:
+        parser.exit(2, f"snapshot_run: {exc}\n")
+    print(f"kept {dest / 'model.pt'}")
+    return dest
+
+
+if __name__ == "__main__":
+    main()

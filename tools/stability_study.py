@@ -1,0 +1,117 @@
+"""Physics stability under the motions of a learning policy: unstable resets per physics timestep.
+
+The timestep study (tools/timestep_study.py) checks accuracy on scripted motions; a policy early in
+training falls and flails, which is where a coarse timestep diverges. This runs the training
+environment (randomization and noise on) with "flailing" actions, uniform in the action clip and
+held for a few policy steps, or with a policy plus Gaussian action noise, and counts the worlds the
+environment had to reset as unstable (non-finite or implausible state), for each timestep.
+
+    python tools/stability_study.py --backend mujoco --worlds 256 --steps 300 --physics-dt 0.0025 0.00125 0.001
+    python tools/stability_study.py --backend newton --device cuda:0 --worlds 4096 --steps 300
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+
+def run(args, physics_dt: float) -> dict:
+    import torch
+    import warp as wp
+
+    from cassie_warp.config import footstep_env_cfg
+    from cassie_warp.policy import load_policy
+    from cassie_warp.sim2sim.envs import make_env
+
+    cfg = footstep_env_cfg(num_envs=args.worlds)
+    cfg.seed = args.seed
+    cfg.sim.physics_dt = physics_dt
+    env = make_env(args.backend, cfg, device=args.device)
+    policy = None
+    if args.policy is not None:
+        policy = load_policy(args.policy, device=env.device)
+        policy.reset(args.worlds)
+    gen = torch.Generator(device=env.device).manual_seed(args.seed)
+    clip = cfg.action_clip
+    obs = env.get_observations()
+    actions = torch.zeros(args.worlds, env.num_actions, device=env.device)
+    qpos, qvel = wp.to_torch(env.sim.qpos), wp.to_torch(env.sim.qvel)
+    max_qpos = torch.zeros((), device=env.device)
+    max_qvel = torch.zeros((), device=env.device)
+    t0 = time.perf_counter()
+    for step in range(args.steps):
+        if policy is not None:
+            noise = torch.randn(actions.shape, generator=gen, device=env.device) * args.action_noise
+            actions = policy.act(obs["policy"]) + noise
+        elif step % args.hold == 0:
+            actions = (torch.rand(actions.shape, generator=gen, device=env.device) * 2 - 1) * clip
+        obs, _, dones, _ = env.step(actions)
+        if policy is not None:
+            policy.reset_done(dones)
+        # After the step's resets: what the kept worlds hold.
+        max_qpos = torch.maximum(max_qpos, torch.nan_to_num(qpos[:, 7:], nan=0.0).abs().max())
+        max_qvel = torch.maximum(max_qvel, torch.nan_to_num(qvel, nan=0.0).abs().max())
+    seconds = time.perf_counter() - t0
+    stats = env.read_stats()
+    return {
+        "physics_dt": physics_dt,
+        "substeps": env.sim.substeps,
+        "worlds": args.worlds,
+        "policy_steps": args.steps,
+        "unstable_resets": stats["unstable_resets"],
+        "unstable_per_1k_world_steps": 1000.0 * stats["unstable_resets"] / (args.worlds * args.steps),
+        "episodes": stats["episodes"],
+        "falls": stats["falls"],
+        "max_abs_joint_qpos_kept": float(max_qpos),
+        "max_abs_qvel_kept": float(max_qvel),
+        "seconds": seconds,
+    }
+
+
+def main(argv=None) -> list[dict]:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--backend", choices=("newton", "mujoco"), default="mujoco")
+    parser.add_argument("--device", default=None, help="Newton's device (mujoco runs on the CPU)")
+    parser.add_argument("--worlds", type=int, default=256)
+    parser.add_argument("--steps", type=int, default=300, help="policy steps")
+    parser.add_argument("--physics-dt", type=float, nargs="+", default=[0.0025, 0.00125, 0.001])
+    parser.add_argument("--policy", type=Path, default=None, help="checkpoint or export; default: flailing actions")
+    parser.add_argument("--action-noise", type=float, default=0.5, help="std of noise added to the policy's actions")
+    parser.add_argument("--hold", type=int, default=4, help="policy steps each random action is held")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=None, help="JSON file for the rows")
+    args = parser.parse_args(argv)
+    if args.worlds < 1 or args.steps < 1 or args.hold < 1 or min(args.physics_dt) <= 0:
+        parser.error("--worlds, --steps, --hold and every --physics-dt must be positive")
+    if args.policy is not None and not args.policy.is_file():
+        parser.error(f"--policy: file not found: {args.policy}")
+    import warp as wp
+
+    wp.config.quiet = True
+    rows = []
+    for dt in args.physics_dt:
+        row = run(args, dt)
+        rows.append(row)
+        print(
+            f"dt {dt * 1e3:.3g} ms ({row['substeps']} substeps): unstable {row['unstable_resets']} "
+            f"({row['unstable_per_1k_world_steps']:.3f} per 1k world-steps), falls {row['falls']}, "
+            f"max |joint qpos| {row['max_abs_joint_qpos_kept']:.3g}, max |qvel| {row['max_abs_qvel_kept']:.3g}, "
+            f"{row['seconds']:.1f} s",
+            flush=True,
+        )
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "rows": rows}, indent=2))
+    return rows
+
+
+if __name__ == "__main__":
+    main()
