@@ -254,6 +254,8 @@ class ProgressLogger(Logger):
             "samples": (it + 1) * samples,
             "wall_clock_s": self.wall_clock(),
             "steps_per_s": samples / max(collect_time + learn_time, 1e-9),
+            "collect_s": collect_time,
+            "learn_s": learn_time,
             "mean_reward": sum(rewards) / len(rewards) if rewards else math.nan,
             "mean_episode_length": sum(lengths) / len(lengths) if lengths else math.nan,
             "step_error_m": stats["step_error_mean"],

@@ -215,6 +215,11 @@ def run_random(ctx: Context, cfg: RandomCfg) -> dict:
         stats = summary_stats(td.error)
         paper = PAPER_RANDOM.get(gamma_mode, [None] * 4)[r]
         per_world = [float(td.error[td.world == w].mean()) if (td.world == w).any() else None for w in block]
+        falls = int(roll.fell[block].sum())
+        planned = cfg.worlds * cfg.footsteps
+        # A fallen world's touchdowns that never happened count as misses: a policy cannot score
+        # by falling before its hard steps.
+        hits = int((td.error < HIT_THRESHOLD).sum())
         tests.append(
             {
                 "gamma_mode": gamma_mode,
@@ -225,14 +230,27 @@ def run_random(ctx: Context, cfg: RandomCfg) -> dict:
                 "worlds": block.tolist(),
                 "stats": stats,
                 "paper": paper,
-                "falls": int(roll.fell[block].sum()),
+                "falls": falls,
+                "survival": 1.0 - falls / cfg.worlds,
+                "planned_touchdowns": planned,
+                "recorded_touchdowns": int(len(td.error)),
+                "hit_rate_of_planned": hits / planned,
                 "steps_run": roll.steps,
                 "per_world_mean": per_world,
                 "touchdowns": td.to_json(),
             }
         )
-        table.setdefault(gamma_mode, {})[label] = {"mean": stats["mean"], "std": stats["std"], "paper": paper}
-        ctx.log(f"  random {gamma_mode:9s} {label}: {report_pm(stats)} m")
+        table.setdefault(gamma_mode, {})[label] = {
+            "mean": stats["mean"],
+            "std": stats["std"],
+            "paper": paper,
+            "survival": 1.0 - falls / cfg.worlds,
+            "hit_rate_of_planned": hits / planned,
+        }
+        ctx.log(
+            f"  random {gamma_mode:9s} {label}: {report_pm(stats)} m, survival {1.0 - falls / cfg.worlds:.3f}, "
+            f"hits {hits / planned:.3f} of planned"
+        )
     ctx.log(f"  random: {len(conditions)} tests x {cfg.worlds} worlds, {roll.steps} steps, {roll.wall_s:.0f} s")
     meta = ctx.meta("random", env, 0.0)
     meta["wall_s"] = time.perf_counter() - t0

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from cassie_warp.evaluation.protocol import PAPER_RANDOM, RANDOM_RANGES, TOUCHDOWN_MEASUREMENT
+from cassie_warp.evaluation.protocol import HIT_THRESHOLD, PAPER_RANDOM, RANDOM_RANGES, TOUCHDOWN_MEASUREMENT
 
 ORDER = ("sweep", "random", "constant", "sequence", "maneuvers", "push", "terrain")
 
@@ -70,6 +70,12 @@ def sweep_section(d: dict) -> list[str]:
     return lines + _files("sweep", d)
 
 
+def _with_survival(cell: dict | None) -> str:
+    if not cell or cell.get("survival") is None:
+        return pm(cell)
+    return f"{pm(cell)} (surv. {pct(cell['survival'])}, hits {pct(cell['hit_rate_of_planned'])})"
+
+
 def random_section(d: dict) -> list[str]:
     table, c = d["summary"]["table"], d["config"]
     labels = [label for label, _, _ in RANDOM_RANGES]
@@ -77,7 +83,7 @@ def random_section(d: dict) -> list[str]:
     rows = []
     for mode in c["gamma_modes"]:
         cells = table.get(mode, {})
-        rows.append([f"{mode.capitalize()} (ours)"] + [pm(cells.get(label)) for label in labels])
+        rows.append([f"{mode.capitalize()} (ours)"] + [_with_survival(cells.get(label)) for label in labels])
         if mode in PAPER_RANDOM:
             rows.append([f"{mode.capitalize()} (paper)"] + [pm(p) for p in PAPER_RANDOM[mode]])
     goal_row = ["Goal: every row ≤ paper Heuristic"]
@@ -97,7 +103,10 @@ def random_section(d: dict) -> list[str]:
     lines += _table(["γ \\ ΔU [m]"] + labels, rows + [goal_row])
     lines += [
         "",
-        f"Step error mean ± std [m], pooled over {c['worlds']} worlds × {c['footsteps']} footsteps per test "
+        "Our cells: step error mean ± std [m] of the recorded touchdowns; survival (worlds that did not "
+        f"fall); hits: touchdowns within {HIT_THRESHOLD} m out of all planned ones, a fallen world's missing "
+        "touchdowns counting as misses. "
+        f"Pooled over {c['worlds']} worlds × {c['footsteps']} footsteps per test "
         f"(|ΔU| < {c['min_increment']} m redrawn; every test starts from U = ({c['initial_length']} m, 0) and "
         f"draws its increments from the same seed). {d['skipped']}",
         "",

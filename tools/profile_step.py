@@ -1,0 +1,92 @@
+"""Where the time of one policy step goes: MuJoCo Warp's pipeline stages, the environment's own
+kernels, and the policy's inference, at one world count.
+
+Stages are timed uncaptured with a device synchronisation around each (so the sum exceeds the
+captured step by the launch gaps); the captured environment step and the captured physics alone
+give the environment's overhead as the graph runs it.
+
+    python tools/profile_step.py --worlds 8192 --out profile.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+PHYSICS_STAGES = (
+    "kinematics", "com_pos", "crb", "factor_m", "collision", "make_constraint", "transmission",
+    "fwd_velocity", "fwd_actuation", "fwd_acceleration", "solve", "euler",
+)  # fmt: skip
+
+
+def timed(fn, repeats: int, sync) -> float:
+    sync()
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        fn()
+    sync()
+    return (time.perf_counter() - t0) / repeats
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--worlds", type=int, default=8192)
+    parser.add_argument("--device", default="cuda:0")
+    parser.add_argument("--repeats", type=int, default=20)
+    parser.add_argument("--out", type=Path, default=None)
+    args = parser.parse_args(argv)
+    if args.worlds < 1 or args.repeats < 1:
+        parser.error("--worlds and --repeats must be positive")
+
+    import mujoco_warp as mjw
+    import torch
+    import warp as wp
+
+    from cassie_warp.config import footstep_env_cfg
+    from cassie_warp.env import CassieFootstepEnv
+    from cassie_warp.rl import PPOCfg, _model_cfg
+    from rsl_rl.models import RNNModel
+    from tensordict import TensorDict
+
+    wp.config.quiet = True
+    env = CassieFootstepEnv(footstep_env_cfg(num_envs=args.worlds), device=args.device)
+    device = env.wp_device
+    sync = lambda: wp.synchronize_device(device)  # noqa: E731
+    actions = torch.zeros(args.worlds, env.num_actions, device=env.device)
+    for _ in range(3):
+        env.step(actions)
+    rows = {}
+    rows["env_step_captured"] = timed(lambda: env.step(actions), args.repeats, sync)
+    rows["physics_captured"] = timed(env.sim.step, args.repeats, sync)
+    m, d = env.sim.solver.mjw_model, env.sim.solver.mjw_data
+    substeps = env.sim.substeps
+    with wp.ScopedDevice(device):
+        for name in PHYSICS_STAGES:
+            stage = getattr(mjw, name)
+            rows[f"mjw.{name} x{substeps}"] = substeps * timed(lambda: stage(m, d), args.repeats, sync)
+        rows[f"physics step uncaptured x{substeps}"] = timed(env.sim.simulate, args.repeats, sync)
+        rows["env kernels + physics uncaptured"] = timed(env._step_body, args.repeats, sync)
+    cfg = PPOCfg()
+    obs = TensorDict({"policy": env.obs_policy.clone()}, batch_size=[args.worlds])
+    actor = RNNModel(obs, {"actor": ["policy"]}, "actor", env.num_actions, **{k: v for k, v in _model_cfg(cfg, True).items() if k != "class_name"}).to(env.device)
+    with torch.inference_mode():
+        rows["policy inference"] = timed(lambda: actor(obs), args.repeats, torch.cuda.synchronize if env.device != "cpu" else (lambda: None))
+    rows["env overhead share of captured step"] = 1.0 - rows["physics_captured"] / rows["env_step_captured"]
+    gpu = torch.cuda.get_device_name(env.device) if env.device != "cpu" else "cpu"
+    for k, v in rows.items():
+        print(f"{k:45s} {v * 1e3:9.3f} ms" if "share" not in k else f"{k:45s} {v:9.3f}")
+    result = {"gpu": gpu, "worlds": args.worlds, "substeps": substeps, "seconds": rows}
+    if args.out is not None:
+        args.out.write_text(json.dumps(result, indent=2))
+    return result
+
+
+if __name__ == "__main__":
+    main()
