@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
+from cassie_warp import robot
 from cassie_warp.sim.config import SimCfg
 
 
@@ -39,7 +40,7 @@ class ClockCfg:
 
 
 COMMAND_MODES = ("train", "constant", "sequence", "random_increment")
-GAMMA_MODES = ("sampled", "fixed", "linear", "heuristic", "external")
+GAMMA_MODES = ("sampled", "fixed", "linear", "heuristic", "external", "learned")
 
 
 @dataclass
@@ -49,7 +50,11 @@ class CommandCfg:
     per step), constant (per-world buffer), sequence (per-world, per-foot table) or
     random_increment (previous command plus a random increment)."""
     gamma_mode: str = "sampled"
-    """Step frequency: sampled (with the command), fixed, linear in L, heuristic, or external (per world)."""
+    """Step frequency: sampled (with the command), fixed, linear in L, heuristic, external (per
+    world), or learned: the policy outputs gamma as an 11th action (docs/learned_gamma.md)."""
+    learn_swing_ratio: bool = False
+    """learned: the policy also chooses the swing ratio, as a 12th action within ``swing_ratio``
+    (otherwise the ratio is that of the fixed mode, resampled with the command in training)."""
     resample_prob: float = 1.0 / 50.0
     """Chance per policy step of resampling swing ratio, gamma and the pending command."""
     step_length: tuple[float, float] = (0.0, 0.8)
@@ -86,6 +91,8 @@ class CommandCfg:
             raise ValueError(f"commands.mode must be one of {COMMAND_MODES}, got {self.mode!r}")
         if self.gamma_mode not in GAMMA_MODES:
             raise ValueError(f"commands.gamma_mode must be one of {GAMMA_MODES}, got {self.gamma_mode!r}")
+        if self.learn_swing_ratio and self.gamma_mode != "learned":
+            raise ValueError("commands.learn_swing_ratio needs commands.gamma_mode learned")
         if not 0.0 <= self.resample_prob <= 1.0:
             raise ValueError(f"commands.resample_prob must be in [0, 1], got {self.resample_prob}")
         _check_range("commands.step_length", self.step_length, lower=0.0)
@@ -101,6 +108,13 @@ class CommandCfg:
             raise ValueError(f"commands.fixed_swing_ratio must be in [0.05, 0.95], got {self.fixed_swing_ratio}")
         if not 0.0 < self.heuristic_avg_weight <= 1.0:
             raise ValueError(f"commands.heuristic_avg_weight must be in (0, 1], got {self.heuristic_avg_weight}")
+
+    @property
+    def clock_actions(self) -> int:
+        """Actions after the motors' that set the clock: gamma, then the swing ratio if learned."""
+        if self.gamma_mode != "learned":
+            return 0
+        return 2 if self.learn_swing_ratio else 1
 
 
 @dataclass
@@ -250,6 +264,11 @@ class EnvCfg:
     randomization: RandomizationCfg = field(default_factory=RandomizationCfg)
     termination: TerminationCfg = field(default_factory=TerminationCfg)
 
+    @property
+    def num_actions(self) -> int:
+        """The policy's actions: the motors' PD setpoints, then the clock's (``commands.clock_actions``)."""
+        return robot.NU + self.commands.clock_actions
+
     def validate(self) -> None:
         if self.num_envs < 1:
             raise ValueError(f"num_envs must be at least 1, got {self.num_envs}")
@@ -273,10 +292,20 @@ flailing of a learning policy diverge at 2.5 ms and not at 1.25 ms (tools/stabil
 docs/RESULTS.md); sim-to-sim validation runs at 2 kHz."""
 
 
-def footstep_env_cfg(play: bool = False, num_envs: int = 4096, fast_physics: bool = True) -> EnvCfg:
+def footstep_env_cfg(
+    play: bool = False, num_envs: int = 4096, fast_physics: bool = True, learned_gamma: bool = False
+) -> EnvCfg:
     """The paper's training task; ``play`` turns off observation noise and dynamics randomization,
-    ``fast_physics`` selects the training physics settings instead of the 2 kHz reference."""
+    ``fast_physics`` selects the training physics settings instead of the 2 kHz reference.
+
+    ``learned_gamma``: the policy chooses the step frequency (``commands.gamma_mode = "learned"``),
+    with the paper's observation and reward. No cost on changing gamma is added: gamma is held from
+    one policy step after a touchdown to one after the next, so it cannot chatter within a step,
+    the sparse step reward already pays for what a choice of gamma achieves, and a cost would pull
+    the policy toward a constant gamma, the baseline it is meant to beat."""
     cfg = EnvCfg(num_envs=num_envs)
+    if learned_gamma:
+        cfg.commands.gamma_mode = "learned"
     if fast_physics:
         for name, value in TRAINING_PHYSICS.items():
             setattr(cfg.sim, name, value)

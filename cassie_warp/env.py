@@ -37,7 +37,7 @@ class CassieFootstepEnv(VecEnv):
         self.wp_device = wp.get_device(device)
         self.device = "cpu" if self.wp_device.is_cpu else f"cuda:{self.wp_device.ordinal}"
         self.num_envs = cfg.num_envs
-        self.num_actions = robot.NU
+        self.num_actions = cfg.num_actions
         self.max_episode_length = cfg.termination.episode_steps
         n = self.num_envs
         with wp.ScopedDevice(self.wp_device):
@@ -76,6 +76,7 @@ class CassieFootstepEnv(VecEnv):
             name: wp.array(getattr(m, name).numpy()[0], dtype=getattr(m, name).dtype)
             for name in ("body_mass", "body_inertia", "body_ipos", "dof_damping", "geom_friction")
         }
+        self._nominal["geom_bodyid"] = wp.array(m.geom_bodyid.numpy().reshape(-1), dtype=int)
 
     def _torch_views(self) -> None:
         b = self.buf
@@ -85,6 +86,7 @@ class CassieFootstepEnv(VecEnv):
         self.terminated = wp.to_torch(b.terminated)
         self.time_outs = wp.to_torch(b.time_out)
         self.actions = wp.to_torch(b.action)
+        self._clock_action = wp.to_torch(b.clock_action)
         self._episode_step = wp.to_torch(b.episode_step)
         self._terms = wp.to_torch(b.terms)
         self._step_error = wp.to_torch(b.step_error)
@@ -124,6 +126,7 @@ class CassieFootstepEnv(VecEnv):
                 nom["body_ipos"],
                 nom["dof_damping"],
                 nom["geom_friction"],
+                nom["geom_bodyid"],
                 sim.world_mask,
             ],
             outputs=[
@@ -219,6 +222,8 @@ class CassieFootstepEnv(VecEnv):
                 b.increment,
                 b.gamma_rule,
                 b.unstable,
+                b.episode_step,
+                b.clock_action,
             ],
             outputs=[
                 b.phase,
@@ -306,7 +311,10 @@ class CassieFootstepEnv(VecEnv):
         return self.get_observations()
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        self.actions.copy_(actions)
+        if actions.shape[-1] != self.num_actions:
+            raise ValueError(f"{actions.shape[-1]} actions given; this environment takes {self.num_actions}")
+        self.actions.copy_(actions[:, : robot.NU])
+        self._clock_action[:, : self.num_actions - robot.NU].copy_(actions[:, robot.NU :])
         self._step_runner()
         dones = torch.maximum(self.terminated, self.time_outs)
         extras = {"time_outs": self.time_outs.clone(), "log": self._step_log(dones)}
@@ -383,6 +391,8 @@ class CassieFootstepEnv(VecEnv):
         unknown = sorted(set(gamma_modes) - set(params.GAMMA_MODES))
         if unknown:
             raise ValueError(f"unknown gamma modes {unknown}; choose from {tuple(params.GAMMA_MODES)}")
+        if "learned" in gamma_modes and self.cfg.commands.clock_actions == 0:
+            raise ValueError("gamma mode learned needs an environment with commands.gamma_mode learned")
         rules = np.array([params.GAMMA_MODES[m] for m in gamma_modes], dtype=np.int32).reshape(self.num_envs)
         halves = np.asarray(increments, dtype=np.float32).reshape(self.num_envs, 2)
         if (halves < 0).any():

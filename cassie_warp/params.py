@@ -8,7 +8,7 @@ from cassie_warp.kernels import commands, events, observations, rewards
 from cassie_warp.kernels.clock import vonmises_cdf_gain
 
 COMMAND_MODES = {"train": 0, "constant": 1, "sequence": 2, "random_increment": 3}
-GAMMA_MODES = {"sampled": 0, "fixed": 1, "linear": 2, "heuristic": 3, "external": 4}
+GAMMA_MODES = {"sampled": 0, "fixed": 1, "linear": 2, "heuristic": 3, "external": 4, "learned": 5}
 
 
 def command_params(cfg: EnvCfg) -> commands.CommandParams:
@@ -24,6 +24,9 @@ def command_params(cfg: EnvCfg) -> commands.CommandParams:
     p.fixed_gamma, p.fixed_ratio = c.fixed_gamma, c.fixed_swing_ratio
     p.min_increment, p.avg_weight = c.min_increment, c.heuristic_avg_weight
     p.heuristic_lo, p.heuristic_hi = c.heuristic_gamma
+    p.learn_ratio = int(c.learn_swing_ratio)
+    p.gamma_mid, p.gamma_half = 0.5 * (c.gamma[0] + c.gamma[1]), 0.5 * (c.gamma[1] - c.gamma[0])
+    p.ratio_mid, p.ratio_half = 0.5 * (c.swing_ratio[0] + c.swing_ratio[1]), 0.5 * (c.swing_ratio[1] - c.swing_ratio[0])
     p.cycle_steps, p.policy_dt = cfg.clock.cycle_steps, cfg.sim.policy_dt
     return p
 

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from cassie_warp import robot
 from cassie_warp.kernels.observations import NUM_POLICY_OBS
 from cassie_warp.rl import CheckpointError, PPOCfg, read_checkpoint
 
@@ -31,6 +32,8 @@ class _TorchPolicy:
         self.normalizer, self.mlp, self.output = normalizer, mlp, output
         # A scripted nn.LSTM keeps its (input, (h, c)) overload under this name.
         self.rnn_step = getattr(rnn, "forward__0", rnn)
+        # The head's last bias: one entry per action (10, or more for a learned-gamma policy).
+        self.num_actions = int(list(mlp.parameters())[-1].shape[0])
         self.device = torch.device(device)
         self.num_layers, self.hidden_size = int(rnn.num_layers), int(rnn.hidden_size)
         self.h = self.c = None
@@ -64,6 +67,7 @@ class _OnnxPolicy:
         self.session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
         shapes = {i.name: i.shape for i in self.session.get_inputs()}
         self.num_layers, _, self.hidden_size = shapes["h_in"]
+        self.num_actions = int(self.session.get_outputs()[0].shape[-1])
         self.device = torch.device("cpu")
         self.h = self.c = None
 
@@ -80,7 +84,7 @@ class _OnnxPolicy:
         obs_np = obs.detach().cpu().numpy().astype(np.float32)
         if self.h is None or self.h.shape[1] != obs_np.shape[0]:
             self.reset(obs_np.shape[0])
-        out = np.zeros((obs_np.shape[0], 10), np.float32)
+        out = np.zeros((obs_np.shape[0], self.num_actions), np.float32)
         for w in range(obs_np.shape[0]):
             a, h, c = self.session.run(
                 None, {"obs": obs_np[w : w + 1], "h_in": self.h[:, w : w + 1], "c_in": self.c[:, w : w + 1]}
@@ -99,14 +103,16 @@ def _from_checkpoint(data: dict, device: str) -> _TorchPolicy:
     cfg = _model_cfg(ppo, stochastic=True)
     cfg.pop("class_name")
     obs = TensorDict({"policy": torch.zeros(1, int(NUM_POLICY_OBS))}, batch_size=[1])
-    model = RNNModel(obs, {"actor": ["policy"]}, "actor", 10, **cfg)
+    num_actions = int(data["infos"].get("interface", {}).get("num_actions", robot.NU))
+    model = RNNModel(obs, {"actor": ["policy"]}, "actor", num_actions, **cfg)
     model.load_state_dict(data["actor_state_dict"])
     model.eval().to(device)
     return _TorchPolicy(model.obs_normalizer, model.rnn.rnn, model.mlp, model.distribution.as_deterministic_output_module(), device)
 
 
 def load_policy(path: str | Path, device: str = "cpu"):
-    """A policy object with ``act(obs (N, 42)) -> actions (N, 10)``, ``reset(N)`` and ``reset_done(dones)``."""
+    """A policy object with ``act(obs (N, 42)) -> actions (N, num_actions)``, ``reset(N)``,
+    ``reset_done(dones)`` and ``num_actions`` (10; 11 or 12 for a learned-gamma policy)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"policy file not found: {path}")

@@ -18,6 +18,7 @@ import torch
 from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils.logger import Logger
 
+from cassie_warp import robot
 from cassie_warp.kernels.observations import NUM_CRITIC_OBS, NUM_POLICY_OBS
 
 
@@ -156,12 +157,13 @@ def rsl_rl_cfg(cfg: PPOCfg) -> dict:
     }
 
 
-def interface_signature(cfg: PPOCfg) -> dict:
-    """What a checkpoint must agree on with the environment and network to be loaded."""
+def interface_signature(cfg: PPOCfg, num_actions: int = robot.NU) -> dict:
+    """What a checkpoint must agree on with the environment and network to be loaded;
+    ``num_actions`` is the environment's (``EnvCfg.num_actions``: 10, or more with learned gamma)."""
     return {
         "num_policy_obs": int(NUM_POLICY_OBS),
         "num_critic_obs": int(NUM_CRITIC_OBS),
-        "num_actions": 10,
+        "num_actions": int(num_actions),
         "rnn_hidden_dim": cfg.rnn_hidden_dim,
         "rnn_num_layers": cfg.rnn_num_layers,
         "head_hidden_dims": list(cfg.head_hidden_dims),
@@ -192,6 +194,11 @@ def check_compatible(data: dict, expected: dict, path: str | os.PathLike) -> Non
     diffs = {k: (found.get(k), v) for k, v in expected.items() if found.get(k) != v}
     if diffs:
         detail = ", ".join(f"{k}: checkpoint {a} vs env/network {b}" for k, (a, b) in diffs.items())
+        if "num_actions" in diffs:
+            detail += (
+                f"; {robot.NU} actions is the paper's task, more is the learned-gamma variant "
+                "(--env.commands.gamma-mode learned, docs/learned_gamma.md)"
+            )
         raise CheckpointError(f"checkpoint {path} does not match this environment/network ({detail})")
 
 
@@ -341,7 +348,7 @@ class CassieRunner(OnPolicyRunner):
         saved["iter"] = self.current_learning_iteration + 1
         saved["infos"] = {
             **(infos or {}),
-            "interface": interface_signature(self.ppo_cfg),
+            "interface": interface_signature(self.ppo_cfg, self.env.num_actions),
             "env_step_counter": int(self.env.buf.step_counter.numpy()[0]),
             "ppo_cfg": asdict(self.ppo_cfg),
             "command_length_max": self.curriculum.length,
@@ -354,7 +361,7 @@ class CassieRunner(OnPolicyRunner):
 
     def load_checkpoint(self, path: str) -> dict:
         data = read_checkpoint(path)
-        check_compatible(data, interface_signature(self.ppo_cfg), path)
+        check_compatible(data, interface_signature(self.ppo_cfg, self.env.num_actions), path)
         self.alg.load(data, None, True)
         self.current_learning_iteration = int(data["iter"])
         counter = data["infos"].get("env_step_counter")

@@ -40,7 +40,8 @@ class EnvBuffers:
     increment: wp.array  # (N,) vec2 half-widths (L [m], theta [rad]) of the random_increment mode's dU
     gamma_rule: wp.array  # (N,) int each world's gamma mode (params.GAMMA_MODES)
     # Actions and previous values
-    action: wp.array  # (N, 10) the policy's action
+    action: wp.array  # (N, 10) the policy's action for the motors
+    clock_action: wp.array  # (N, 2) its clock actions (learned gamma, swing ratio), unbounded; else 0
     prev_action: wp.array  # (N, 10)
     prev_torque: wp.array  # (N, 10) joint torque at the end of the previous policy step [N·m]
     prev_pelvis_pos: wp.array  # (N,) vec3
@@ -71,7 +72,7 @@ class EnvBuffers:
         vec3 = {"prev_pelvis_pos", "prev_pelvis_vel"}
         ints = {"episode_step", "unstable", "gamma_rule"}
         int_pair = {"touchdown", "td_count"}
-        float_pair = {"step_error"}
+        float_pair = {"step_error", "clock_action"}
         per_motor = {"action", "prev_action", "prev_torque"}
         per_term = {"terms", "episode_terms"}
         shaped = {

@@ -20,15 +20,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-import tyro
-import warp as wp
-
-wp.config.quiet = True
-
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from cassie_warp import cli  # noqa: E402
 from cassie_warp.evaluation.experiments import RandomCfg, SweepCfg, run_random, run_sweep  # noqa: E402
 from cassie_warp.evaluation.hardware import (  # noqa: E402
     ConstantCfg,
@@ -72,7 +68,7 @@ class EvalArgs:
     seed: int = 0
     """Seed of the environment (initial joint noise and heading, random increments, tile heights)."""
     reference_physics: bool = False
-    """Simulate at the 2 kHz reference settings instead of the training physics (400 Hz)."""
+    """Simulate at the 2 kHz reference settings instead of the training physics (800 Hz)."""
     obs_noise: bool = False
     """Keep the training observation noise on."""
     randomize_dynamics: bool = False
@@ -83,6 +79,8 @@ class EvalArgs:
     """Policy steps per gait cycle (default: the environment's clock, which training uses)."""
     sync_every: int = 64
     """Policy steps between reads of the recorded touchdowns from the device."""
+    verbose: bool = False
+    """Also print the libraries' messages (Warp's module loads, warnings), not only progress."""
     sweep: SweepCfg = field(default_factory=SweepCfg)
     random: RandomCfg = field(default_factory=RandomCfg)
     constant: ConstantCfg = field(default_factory=ConstantCfg)
@@ -97,20 +95,20 @@ def main(args: EvalArgs) -> Path:
 
     out = Path(args.out) if args.out is not None else REPO / "results" / Path(args.policy).stem
     if args.report_only:
-        path = write_report(out)
+        with cli.checked("--report-only"):
+            path = write_report(out)
         print(path.read_text())
         return path
     names = list(RUN_ORDER) if args.all else [n for n in RUN_ORDER if n in args.experiments]
     if not names:
         raise SystemExit("nothing to run: pass --all or --experiments NAME [NAME ...]")
-    if not Path(args.policy).is_file():
-        raise SystemExit(f"policy file not found: {args.policy}")
+    if args.sync_every < 1:
+        raise SystemExit(f"--sync-every must be at least 1, got {args.sync_every}")
     device = args.device or ("cuda:0" if torch.cuda.is_available() else "cpu")
-    if device.startswith("cuda") and not torch.cuda.is_available():
-        raise SystemExit(f"--device {device} asked for, but no CUDA device is available")
+    cli.check_device(device)
 
     from cassie_warp.evaluation.context import Context
-    from cassie_warp.evaluation.runner import EvalSettings
+    from cassie_warp.evaluation.runner import EvalSettings, make_env_cfg
 
     torch.manual_seed(args.seed)
     settings = EvalSettings(
@@ -123,7 +121,12 @@ def main(args: EvalArgs) -> Path:
         cycle_steps=args.cycle_steps,
         sync_every=args.sync_every,
     )
-    ctx = Context(settings, Path(args.policy), out, verbose=True)
+    # Bad values and files fail here, before any simulator is built.
+    with cli.checked():
+        make_env_cfg(settings, num_envs=1, max_steps=1).validate()
+    policy = cli.load_policy(args.policy, device)
+    with cli.checked("--out"):
+        ctx = Context(settings, Path(args.policy), out, policy=policy, verbose=True)
     t_all = time.perf_counter()
     gpu = torch.cuda.get_device_name(torch.device(device)) if device.startswith("cuda") else "CPU"
     physics = "reference (2 kHz)" if args.reference_physics else "training"
@@ -141,4 +144,4 @@ def main(args: EvalArgs) -> Path:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(EvalArgs))
+    cli.run(lambda: main(cli.parse(EvalArgs)))

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
 
@@ -23,6 +24,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from cassie_warp import cli
 from cassie_warp.td2td.assets import PackageCfg
 from cassie_warp.td2td.collect import CollectCfg
 from cassie_warp.td2td.evaluate import EvalCfg
@@ -40,10 +42,42 @@ Command = (
 )
 
 
-def main(cmd) -> object:
-    import warp as wp
+# Options such as --verbose may follow the subcommand's name.
+CLI_CONFIG = (tyro.conf.OmitSubcommandPrefixes, tyro.conf.CascadeSubcommandArgs)
 
-    wp.config.quiet = True
+
+@dataclass
+class Args:
+    command: Annotated[Command, tyro.conf.arg(name="")]
+    verbose: bool = False
+    """Also print the libraries' messages (Warp's module loads, warnings), not only progress."""
+
+
+def check(cmd) -> None:
+    """Refuse bad values and unusable files before anything runs (collect: before any simulator)."""
+    if isinstance(cmd, CollectCfg):
+        from cassie_warp.td2td.collect import active_cells
+
+        with cli.checked():
+            cmd.env.validate()
+            active_cells(cmd)
+        if cmd.device is not None:
+            cli.check_device(cmd.device)
+        cli.load_policy(cmd.policy)
+        return
+    if isinstance(cmd, (EvalCfg, PackageCfg)):
+        from cassie_warp.td2td import TD2TDModel
+
+        with cli.loading(cmd.model, "TD2TD model"):
+            TD2TDModel.load(cmd.model)
+    from cassie_warp.td2td.dataset import load_data
+
+    with cli.loading(cmd.data, "TD2TD data"):
+        load_data(cmd.data)
+
+
+def main(cmd) -> object:
+    check(cmd)
     if isinstance(cmd, CollectCfg):
         from cassie_warp.td2td.collect import collect
 
@@ -68,4 +102,4 @@ def main(cmd) -> object:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Command))
+    cli.run(lambda: main(cli.parse(Args, config=CLI_CONFIG).command))

@@ -1,6 +1,7 @@
 """Train the footstep-constrained walking policy with rsl-rl's recurrent PPO.
 
     python tasks/train.py                          # GPU: 4096 worlds; CPU: a small smoke-sized run
+    python tasks/train.py --backend mujoco --num-envs 256 --max-iterations 1000   # C MuJoCo on every core
     python tasks/train.py --max-minutes 9          # stop cleanly (checkpoint + export) before 9 minutes
     python tasks/train.py --resume runs/x/model_100.pt --run-dir runs/x
     python tasks/train.py --env.rewards.step 3.0 --ppo.learning-rate 3e-4   # any config field
@@ -10,28 +11,37 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-
-import tyro
+from typing import Literal
 
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from cassie_warp import cli  # noqa: E402
 from cassie_warp.config import EnvCfg, footstep_env_cfg  # noqa: E402
-from cassie_warp.rl import CheckpointError, CurriculumCfg, PPOCfg, atomic_write_json  # noqa: E402
+from cassie_warp.rl import CheckpointError, CurriculumCfg, PPOCfg, atomic_write_json, newest_checkpoint  # noqa: E402
 
 
 @dataclass
 class TrainArgs:
+    backend: Literal["newton", "mujoco"] | None = None
+    """Simulator: newton (Newton's MuJoCo Warp; a GPU, or Warp's CPU) or mujoco (C MuJoCo on a
+    thread pool, CPU only). Default: newton on CUDA, mujoco on the CPU, where it is ~10x faster.
+    Configuration, rewards, randomization and checkpoints are the same on both."""
     num_envs: int | None = None
-    """Parallel worlds (default: 4096 on CUDA, 8 on CPU)."""
+    """Parallel worlds (default: 4096 on CUDA, 64 with mujoco, 8 with newton on the CPU)."""
     device: str | None = None
-    """cuda:0 or cpu (default: cuda:0 when a GPU is present)."""
+    """cuda:0 or cpu (default: cuda:0 when a GPU is present; mujoco: cpu)."""
+    threads: int = 0
+    """CPU training: threads of C MuJoCo's pool (0: this process's share of the cores)."""
+    torch_threads: int = 0
+    """CPU training: torch's threads for the policy and the PPO update (0: half of --threads)."""
     max_iterations: int | None = None
     """Iterations to run in this invocation (default: 1500 on CUDA, 3 on CPU)."""
     max_minutes: float | None = None
@@ -39,11 +49,13 @@ class TrainArgs:
     seed: int = 0
     """Seed of the environment and of torch."""
     resume: Path | None = None
-    """Checkpoint to continue from (optimizer, iteration counter and normaliser included)."""
+    """Checkpoint to continue from (optimizer, iteration counter and normaliser included), or
+    ``auto``: the newest ``model_<it>.pt`` in ``--run-dir`` (a fresh start when it holds none)."""
     run_dir: Path | None = None
     """Where checkpoints, TensorBoard logs, metrics.jsonl and config.json go (default: runs/<time>)."""
     verbose: bool = False
-    """Print rsl-rl's full per-iteration report as well as the one-line summary."""
+    """Print rsl-rl's full per-iteration report as well as the one-line summary, and the libraries'
+    messages (Warp's module loads, the model summary, warnings)."""
     env: EnvCfg = field(default_factory=footstep_env_cfg)
     """Environment configuration (any field can be overridden, e.g. --env.rewards.step 3)."""
     ppo: PPOCfg = field(default_factory=PPOCfg)
@@ -61,22 +73,48 @@ def _git_commit() -> str:
 
 def distributed_rank() -> tuple[int, int, int]:
     """(global rank, local rank, world size) under torchrun; (0, 0, 1) otherwise."""
-    import os
-
     return int(os.getenv("RANK", "0")), int(os.getenv("LOCAL_RANK", "0")), int(os.getenv("WORLD_SIZE", "1"))
+
+
+def available_cores() -> int:
+    """CPU cores this process may run on (a container's or taskset's limit, not the host's)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def resolve_backend(args: TrainArgs, cuda_available: bool, rank: int) -> None:
+    """Pick the simulator and device, refusing combinations that cannot run."""
+    asked_cuda = args.device is not None and args.device.startswith("cuda")
+    if args.backend is None:
+        if asked_cuda or (args.device is None and cuda_available):
+            args.backend = "newton"
+        else:
+            args.backend = "mujoco"
+            why = "no CUDA device" if not cuda_available else f"--device {args.device}"
+            if rank == 0:
+                print(f"{why}: training on C MuJoCo (--backend mujoco), ~10x faster on a CPU than Newton on Warp's")
+    if args.backend == "mujoco" and asked_cuda:
+        raise SystemExit(f"--backend mujoco runs on the CPU: drop --device {args.device}, or use --backend newton")
+    if asked_cuda and not cuda_available:
+        raise SystemExit(f"--device {args.device} asked for, but no CUDA device is available (CPU: --backend mujoco)")
+    if args.threads < 0 or args.torch_threads < 0:
+        raise SystemExit(
+            f"--threads and --torch-threads must be >= 0 (0: the default), got {args.threads}, {args.torch_threads}"
+        )
 
 
 def resolve_defaults(args: TrainArgs) -> TrainArgs:
     import torch
 
-    rank, local_rank, _ = distributed_rank()
+    rank, local_rank, world_size = distributed_rank()
+    resolve_backend(args, torch.cuda.is_available(), rank)
     if args.device is None:
-        args.device = f"cuda:{local_rank}" if torch.cuda.is_available() else "cpu"
+        args.device = f"cuda:{local_rank}" if args.backend == "newton" and torch.cuda.is_available() else "cpu"
     cuda = args.device.startswith("cuda")
-    if cuda and not torch.cuda.is_available():
-        raise SystemExit(f"--device {args.device} asked for, but no CUDA device is available")
+    if not cuda and args.threads == 0:
+        # Processes of a multi-process CPU run share the cores.
+        args.threads = max(1, available_cores() // world_size)
     if args.num_envs is None:
-        args.num_envs = 4096 if cuda else 8
+        args.num_envs = 4096 if cuda else 64 if args.backend == "mujoco" else 8
     if args.max_iterations is None:
         args.max_iterations = 1500 if cuda else 3
     if args.max_iterations < 1:
@@ -89,6 +127,11 @@ def resolve_defaults(args: TrainArgs) -> TrainArgs:
     args.env.num_envs = args.num_envs
     # Each process of a multi-GPU run simulates its own worlds, with its own random streams.
     args.env.seed = args.seed + rank
+    if args.resume is not None and str(args.resume) == "auto":
+        if args.run_dir is None:
+            raise SystemExit("--resume auto needs --run-dir (the run to continue)")
+        args.resume = newest_checkpoint(Path(args.run_dir))
+        print(f"--resume auto: {args.resume or 'no checkpoint in ' + str(args.run_dir) + ', starting fresh'}")
     if args.run_dir is None:
         args.run_dir = REPO / "runs" / time.strftime("%Y%m%d-%H%M%S")
     return args
@@ -96,29 +139,38 @@ def resolve_defaults(args: TrainArgs) -> TrainArgs:
 
 def main(args: TrainArgs) -> Path:
     args = resolve_defaults(args)
-    # Bad values fail here, before any simulator or GPU memory exists.
-    args.env.validate()
-    args.ppo.validate()
-    args.curriculum.validate()
-    if args.resume is not None and not Path(args.resume).is_file():
-        raise SystemExit(f"--resume: checkpoint not found: {args.resume}")
+    # Bad values and checkpoints fail here, before any simulator or GPU memory exists.
+    with cli.checked():
+        args.env.validate()
+        args.ppo.validate()
+        args.curriculum.validate()
+    if args.resume is not None:
+        from cassie_warp.rl import check_compatible, interface_signature, read_checkpoint
+
+        if not Path(args.resume).is_file():
+            raise SystemExit(f"--resume: checkpoint not found: {args.resume}")
+        with cli.checked("--resume"):
+            expected = interface_signature(args.ppo, args.env.num_actions)
+            check_compatible(read_checkpoint(args.resume), expected, args.resume)
 
     import torch
-    import warp as wp
 
-    from cassie_warp.env import CassieFootstepEnv
     from cassie_warp.rl import CassieRunner
+    from cassie_warp.sim2sim.envs import make_env, torch_threads_beside
+    from cassie_warp.sim2sim.mujoco_sim import MujocoOptions
 
-    wp.config.quiet = True
     rank, _, world_size = distributed_rank()
     torch.manual_seed(args.seed + rank)
     run_dir = Path(args.run_dir)
     if rank == 0:
         run_dir.mkdir(parents=True, exist_ok=True)
-    env = CassieFootstepEnv(args.env, device=args.device)
-    runner = CassieRunner(
-        env, args.ppo, log_dir=str(run_dir), device=args.device, verbose=args.verbose, curriculum=args.curriculum
-    )
+    if not args.device.startswith("cuda"):
+        torch.set_num_threads(args.torch_threads or torch_threads_beside(args.threads))
+    env = make_env(args.backend, args.env, device=args.device, options=MujocoOptions(threads=args.threads))
+    with cli.library_prints(args.verbose):
+        runner = CassieRunner(
+            env, args.ppo, log_dir=str(run_dir), device=args.device, verbose=args.verbose, curriculum=args.curriculum
+        )
     runner.add_git_repo_to_log(str(REPO))
     start_iteration = 0
     if args.resume is not None:
@@ -159,7 +211,8 @@ def main(args: TrainArgs) -> Path:
     checkpoint = run_dir / f"model_{runner.current_learning_iteration - 1}.pt"
     if rank != 0:
         return checkpoint
-    paths = runner.export(run_dir / "exported")
+    with cli.library_prints(args.verbose):
+        paths = runner.export(run_dir / "exported")
     summary = {
         "iterations": runner.current_learning_iteration,
         "samples": runner.current_learning_iteration * args.ppo.num_steps_per_env * args.num_envs * world_size,
@@ -173,4 +226,4 @@ def main(args: TrainArgs) -> Path:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(TrainArgs))
+    cli.run(lambda: main(cli.parse(TrainArgs)))

@@ -7,7 +7,7 @@ import pytest
 import warp as wp
 from helpers import load_script
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # no per-module load lines in test output
 wp.set_device("cpu")
 
 REPO = Path(__file__).resolve().parents[1]

@@ -14,7 +14,7 @@ step, against ~25 µs for one ``mj_step`` of this model, so leaving it out flatt
 well under 1%).
 
     python tools/bench_sim.py --out bench.json                      # CUDA, 1024..16384 worlds
-    python tools/bench_sim.py --physics-dt 0.0025 --iterations 4 --ls-iterations 4
+    python tools/bench_sim.py --physics-dt 0.00125 --iterations 4 --ls-iterations 4   # the training physics
     python tools/bench_sim.py --device cpu --worlds 2 --policy-steps 2 --repeats 1   # smoke run
 """
 
@@ -27,13 +27,14 @@ import os
 import platform
 import statistics
 import time
+from pathlib import Path
 
 import mujoco
 import mujoco.rollout
 import numpy as np
 import warp as wp
 
-from cassie_warp import robot
+from cassie_warp import cli, robot
 from cassie_warp.sim import CassieSim, SimCfg
 
 INTEGRATORS = {
@@ -220,7 +221,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--no-mujoco", action="store_true")
     parser.add_argument("--no-newton", action="store_true")
     parser.add_argument("--out", help="write the results as JSON here")
+    parser.add_argument("--verbose", action="store_true", help="also print Warp's module loads and warnings")
     args = parser.parse_args(argv)
+    cli.configure_output(args.verbose)
 
     cfg = SimCfg(
         physics_dt=args.physics_dt,
@@ -228,7 +231,21 @@ def main(argv: list[str] | None = None) -> dict:
         iterations=args.iterations,
         ls_iterations=args.ls_iterations,
     )
-    cfg.validate()
+    # Bad values fail here, before any simulator is built.
+    with cli.checked():
+        cfg.validate()
+    # A zero --mujoco-worlds or --mujoco-threads means the default.
+    counts = {"--policy-steps": args.policy_steps, "--repeats": args.repeats, "--worlds": min(args.worlds or [1])}
+    counts.update({"--mujoco-worlds": args.mujoco_worlds or 1, "--mujoco-threads": args.mujoco_threads or 1})
+    for name, value in counts.items():
+        if value < 1:
+            raise SystemExit(f"{name} must be at least 1, got {value}")
+    if args.warmup < 0:
+        raise SystemExit(f"--warmup must be non-negative, got {args.warmup}")
+    if args.out:
+        with cli.checked("--out"):
+            Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    cli.check_device(args.device)
     device = str(wp.get_device(args.device))
     worlds = args.worlds or ([1024, 4096, 8192, 16384] if wp.get_device(device).is_cuda else [4])
     settings = dict(
@@ -272,4 +289,4 @@ def main(argv: list[str] | None = None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)

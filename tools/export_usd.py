@@ -18,12 +18,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import tyro
-
 REPO = Path(__file__).resolve().parents[1]
 for p in (REPO, REPO / "tools"):
     if str(p) not in sys.path:
         sys.path.insert(0, str(p))
+
+from cassie_warp import cli  # noqa: E402
 
 
 @dataclass
@@ -59,6 +59,8 @@ class Args:
     """Seed of the environment (initial headings and joint noise)."""
     preview: Path | None = None
     """Also render a matplotlib preview of the stage to this PNG."""
+    verbose: bool = False
+    """Also print the libraries' messages (Warp's module loads, warnings)."""
 
 
 def _pairs(values: list[float], name: str):
@@ -72,14 +74,23 @@ def _pairs(values: list[float], name: str):
 def main(args: Args, on_step=None) -> Path:
     """Write the stage and return its path; ``on_step(step, env)`` runs after every policy step."""
     import numpy as np
-    import warp as wp
 
     from cassie_warp import usd_export
     from cassie_warp.config import footstep_env_cfg
 
-    wp.config.quiet = True
+    # Bad values and files fail here, before any simulator is built.
     if args.worlds < 1 or args.fps <= 0 or args.seconds <= 0:
         raise SystemExit("--worlds, --fps and --seconds must be positive")
+    if Path(args.out).suffix not in (".usda", ".usd", ".usdc"):
+        raise SystemExit(f"--out must end in .usda, .usd or .usdc, got {args.out}")
+    with cli.checked("--out"):
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    cli.check_device(args.device)
+    seq = _pairs(args.sequence, "sequence") if args.sequence else None
+    cmd = _pairs(args.commands, "commands")
+    if seq is None and len(cmd) not in (1, args.worlds):
+        raise SystemExit(f"--commands: give one (L, theta) pair or {args.worlds}, got {len(cmd)}")
+    policy = None if args.static or args.policy is None else cli.load_policy(args.policy, args.device)
     t0 = time.time()
     meta = {"policy": str(args.policy) if args.policy else "zero actions", "seed": args.seed}
     if args.static:
@@ -101,8 +112,7 @@ def main(args: Args, on_step=None) -> Path:
     cfg = usd_export.clip_env_cfg(args.worlds, steps, mode, fast_physics=not args.reference_physics)
     cfg.seed = args.seed
     env = CassieFootstepEnv(cfg, device=args.device)
-    if args.sequence:
-        seq = _pairs(args.sequence, "sequence")
+    if seq is not None:
         # The first command makes the initial targets at the reset; the table holds the commands
         # issued at each foot's touchdowns.
         env.set_constant_commands(np.broadcast_to(seq[0], (args.worlds, 2)))
@@ -110,18 +120,9 @@ def main(args: Args, on_step=None) -> Path:
         env.set_sequence_commands(np.broadcast_to(table, (args.worlds, 2, *table.shape)))
         meta["sequence"] = [[round(float(v), 6) for v in pair] for pair in seq]
     else:
-        cmd = _pairs(args.commands, "commands")
-        if len(cmd) not in (1, args.worlds):
-            raise SystemExit(f"--commands: give one (L, theta) pair or {args.worlds}, got {len(cmd)}")
         env.set_constant_commands(np.broadcast_to(cmd, (args.worlds, 2)))
         meta["commands"] = [[round(float(v), 6) for v in pair] for pair in cmd]
     env.reset()
-
-    policy = None
-    if args.policy is not None:
-        from cassie_warp.policy import load_policy
-
-        policy = load_policy(args.policy, device=env.device)
     stride = usd_export.frame_stride(policy_dt, args.fps)
     rollout = usd_export.record_rollout(env, steps, policy, stride, on_step)
     meta.update(seconds=steps * policy_dt, physics_dt=cfg.sim.physics_dt)
@@ -142,4 +143,4 @@ def main(args: Args, on_step=None) -> Path:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    cli.run(lambda: main(cli.parse(Args)))

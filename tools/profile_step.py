@@ -55,7 +55,7 @@ def main(argv=None) -> dict:
     from rsl_rl.models import RNNModel
     from tensordict import TensorDict
 
-    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING
     env = CassieFootstepEnv(footstep_env_cfg(num_envs=args.worlds), device=args.device)
     device = env.wp_device
     sync = lambda: wp.synchronize_device(device)  # noqa: E731

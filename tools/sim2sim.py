@@ -24,6 +24,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from cassie_warp import cli
 from cassie_warp.sim2sim.render import pick_gl_backend  # imports no mujoco
 
 if __name__ == "__main__" and any(a == "--video" or a.startswith("--video=") for a in sys.argv[1:]):
@@ -51,6 +52,14 @@ def _commands(text: str) -> tuple[tuple[float, float], ...]:
         raise argparse.ArgumentTypeError(f"expected L:theta_deg,... got {text!r}") from None
 
 
+def _tests(text: str) -> tuple[str, ...]:
+    tests = tuple(t for t in text.split(",") if t)
+    unknown = sorted(set(tests) - set(TEST_KINDS))
+    if unknown or not tests:
+        raise argparse.ArgumentTypeError(f"expected a subset of {','.join(TEST_KINDS)}, got {text!r}")
+    return tests
+
+
 def _sweep(text: str) -> tuple[str, list]:
     name, _, values = text.partition("=")
     if name not in SWEEPABLE or not values:
@@ -68,7 +77,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     g = p.add_argument_group("suite")
     g.add_argument(
-        "--tests", type=lambda s: tuple(s.split(",")), default=TEST_KINDS, help=f"subset of {','.join(TEST_KINDS)}"
+        "--tests", type=_tests, default=TEST_KINDS, help=f"subset of {','.join(TEST_KINDS)}"
     )
     g.add_argument("--duration", type=float, help="override every test's duration [s]")
     g.add_argument(
@@ -119,6 +128,9 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--video", type=Path, help="MP4 of one world, offscreen")
     g.add_argument("--video-test", help="test whose world is shown (default: the first)")
     g.add_argument("--video-world", type=int, default=0, help="world index within that test")
+    p.add_argument(
+        "--verbose", action="store_true", help="also print the libraries' messages (Warp's module loads, warnings)"
+    )
     return p
 
 
@@ -156,18 +168,23 @@ class _SafeHook:
 
 
 def main(argv: list[str] | None = None, make_policy=None) -> int:
-    """Run the suite; return 0 when the verdict passes, 1 otherwise. ``make_policy(env)`` replaces
-    loading ``--policy`` (tests pass policy objects this way)."""
-    args = parser().parse_args(argv)
+    """Run the suite; return 0 when the verdict passes, 1 otherwise, 2 when it refuses its input
+    (with one line on stderr). ``make_policy(env)`` replaces loading ``--policy`` (tests pass
+    policy objects this way)."""
+    try:
+        return cli.run(lambda: run(parser().parse_args(argv), make_policy))
+    except SystemExit as exc:
+        # The exit status comes back as the return value, for callers other than the shell.
+        return exc.code
+
+
+def run(args, make_policy=None) -> int:
+    cli.configure_output(args.verbose)
     if args.video is not None and pick_gl_backend() is None:
         print("sim2sim: no OpenGL backend renders here (tried egl, osmesa); --video is skipped", file=sys.stderr)
         args.video = None
-    if not args.policy.is_file() and make_policy is None:
-        print(f"sim2sim: policy file not found: {args.policy}", file=sys.stderr)
-        return 2
 
     import torch
-    import warp as wp
 
     from cassie_warp.config import footstep_env_cfg
     from cassie_warp.params import torque_delay_steps
@@ -178,11 +195,14 @@ def main(argv: list[str] | None = None, make_policy=None) -> int:
     from cassie_warp.sim2sim.mujoco_sim import MujocoOptions, build_mj_model
     from cassie_warp.sim2sim.suite import run_suite
 
-    wp.config.quiet = True
     suite = suite_cfg(args)
     if make_policy is None:
+        # A file that is no usable policy is refused now, before any simulator is built.
+        cli.load_policy(args.policy)
         make_policy = lambda env: load_policy(args.policy, device=env.device)
     device = args.newton_device or ("cuda:0" if torch.cuda.is_available() else "cpu")
+    if not args.no_newton:
+        cli.check_device(device)
     options = MujocoOptions(
         solver=args.solver, iterations=args.iterations, timestep=args.timestep, integrator=args.integrator,
         friction_scale=args.friction, added_mass=args.added_mass, torque_delay=args.torque_delay,
@@ -196,15 +216,14 @@ def main(argv: list[str] | None = None, make_policy=None) -> int:
     variants = [options]
     for name, values in args.sweep:
         variants += [replace(options, **{SWEEPABLE[name][0]: v}) for v in values]
-    try:
-        # Bad values fail here, before any simulator is built.
+    # Bad values fail here, before any simulator is built.
+    with cli.checked():
         newton_cfg.validate()
         for opts in variants:
             opts.validate()
             opts.sim_cfg(mujoco_cfg.sim).validate()
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"sim2sim: {exc}", file=sys.stderr)
-        return 2
+    with cli.checked("--out"):
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
 
     timing = {}
     newton, differences = None, None

@@ -95,7 +95,7 @@ def main(argv=None) -> list[dict]:
         parser.error(f"--policy: file not found: {args.policy}")
     import warp as wp
 
-    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING
     rows = []
     for dt in args.physics_dt:
         row = run(args, dt)

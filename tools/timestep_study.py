@@ -212,7 +212,7 @@ def run_newton(setting: Setting, case: str, duration: float, worlds: int) -> dic
 
     from cassie_warp.sim import CassieSim, SimCfg
 
-    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING
     spec = CASES[case]
     cfg = SimCfg(
         physics_dt=setting.dt,

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cassie_warp import robot
 from cassie_warp.evaluation.protocol import TOUCHDOWN_MEASUREMENT
 from cassie_warp.evaluation.runner import EvalSettings, device_info, physics_info
 
@@ -99,6 +100,8 @@ class Context:
         self.sha256 = file_sha256(self.policy_path)
         if self.policy is None:
             self.policy = load_policy(self.policy_path, self.settings.device)
+        # A learned-gamma policy walks in the learned-gamma environment, whatever the experiment.
+        self.settings.clock_actions = int(getattr(self.policy, "num_actions", robot.NU)) - robot.NU
 
     def log(self, message: str) -> None:
         if self.verbose:

@@ -157,7 +157,8 @@ def run_sweep(ctx: Context, cfg: SweepCfg) -> dict:
 @dataclass
 class RandomCfg:
     gamma_modes: tuple[Literal["fixed", "linear", "heuristic"], ...] = RANDOM_GAMMA_MODES
-    """Step-frequency rules to test (fixed, linear, heuristic)."""
+    """Step-frequency rules to test (fixed, linear, heuristic); a learned-gamma policy is also
+    tested choosing its own (the "learned" row), the rules overriding its choice in theirs."""
     ranges: tuple[int, ...] = (0, 1, 2, 3)
     """Which increment ranges to test (indices of protocol.RANDOM_RANGES, the paper's order)."""
     worlds: int = 16
@@ -191,11 +192,14 @@ def run_random(ctx: Context, cfg: RandomCfg) -> dict:
         raise ValueError(f"random.ranges: {bad} are not indices of the {len(RANDOM_RANGES)} ranges {RANDOM_RANGES}")
     t0 = time.perf_counter()
     need = cfg.settle + cfg.footsteps
+    modes = tuple(cfg.gamma_modes)
+    if ctx.settings.clock_actions and "learned" not in modes:
+        modes += ("learned",)
     # Every test in one environment: a block of worlds per (gamma rule, range), each world with
     # its own rule and increment widths.
-    conditions = [(g, r) for g in cfg.gamma_modes for r in cfg.ranges]
+    conditions = [(g, r) for g in modes for r in cfg.ranges]
     n = cfg.worlds * len(conditions)
-    slowest = 1.0 if set(cfg.gamma_modes) == {"fixed"} else GAMMA_MIN
+    slowest = 1.0 if set(modes) == {"fixed"} else GAMMA_MIN
     max_steps = steps_for(ctx.settings, need + 2, slowest)
     env = make_env(ctx.settings, n, max_steps, **random_test_commands("fixed", 0, cfg.min_increment))
     gammas = [g for g, _ in conditions for _ in range(cfg.worlds)]
@@ -257,10 +261,40 @@ def run_random(ctx: Context, cfg: RandomCfg) -> dict:
     fig = plots.random_bars(tests)
     payload = {
         "meta": meta,
-        "config": asdict(cfg),
+        "config": {**asdict(cfg), "gamma_modes": list(modes)},
         "skipped": f"Skipped per world: the first {cfg.settle} touchdowns; recorded: the next {cfg.footsteps}.",
         "summary": {"table": table},
         "tests": tests,
     }
+    if "learned" in modes:
+        shown = [m for m in ("heuristic", "learned") if m in modes]
+        choices = {}
+        for m in shown:
+            blocks = [k for k, (g, _) in enumerate(conditions) if g == m]
+            worlds = np.concatenate([np.arange(k * cfg.worlds, (k + 1) * cfg.worlds) for k in blocks])
+            choices[m] = chosen_gamma(td_all.select(np.isin(td_all.world, worlds)))
+        gamma_fig = plots.chosen_gamma(choices, CommandCfg().gamma)
+        ctx.write("random_gamma", {"meta": {**meta, "experiment": "random_gamma"}, "choices": choices}, gamma_fig)
+        payload["gamma_plot"] = "random_gamma.png"
     ctx.write("random", payload, fig)
     return payload
+
+
+def chosen_gamma(td: Touchdowns) -> dict:
+    """The step frequency chosen after each touchdown, against the command that touchdown issued.
+
+    A touchdown's record carries the gamma of the half cycle that ended with it, chosen at (a rule)
+    or one policy step after (a policy) the previous touchdown, which issued the command that the
+    next record of its foot completes. So for consecutive records i, i + 1 of a world: length =
+    L of command[i + 1], turn = its change of direction from command[i] (issued one touchdown
+    earlier) [rad], gamma = gamma[i]."""
+    length, turn, gamma = [], [], []
+    for w in np.unique(td.world):
+        idx = np.flatnonzero(td.world == w)
+        for i, j in zip(idx[:-1], idx[1:]):
+            if td.foot[i] == td.foot[j]:
+                continue  # a touchdown missing between them (none is in the window)
+            length.append(td.command[j, 0])
+            turn.append((td.command[j, 1] - td.command[i, 1] + math.pi) % (2 * math.pi) - math.pi)
+            gamma.append(td.gamma[i])
+    return {"length": np.asarray(length), "turn": np.asarray(turn), "gamma": np.asarray(gamma)}

@@ -85,6 +85,28 @@ def random_bars(tests: list[dict]):
     return fig
 
 
+def chosen_gamma(choices: dict[str, dict], gamma_range: tuple[float, float]):
+    """Gamma chosen after each touchdown against the issued command's length and its change of
+    direction, per rule (``experiments.chosen_gamma``): what a learned-gamma policy does, beside
+    the heuristic's choices under the same commands."""
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.8), sharey=True, layout="constrained")
+    colors = {"learned": "tab:green", "heuristic": "0.6"}
+    for mode, c in choices.items():
+        kw = {"s": 10, "alpha": 0.6, "color": colors.get(mode, "tab:blue"), "label": mode, "edgecolors": "none"}
+        axes[0].scatter(c["length"], c["gamma"], **kw)
+        axes[1].scatter(np.degrees(np.abs(c["turn"])), c["gamma"], **kw)
+    for ax in axes:
+        for g in gamma_range:
+            ax.axhline(g, color="k", linestyle=":", linewidth=0.8)
+    axes[0].set_xlabel("length L of the issued command [m]")
+    axes[1].set_xlabel("|change of direction| from the previous command [deg]")
+    axes[0].set_ylabel("γ of the next half cycle")
+    axes[0].legend(fontsize=8)
+    lo, hi = gamma_range
+    fig.suptitle(f"Step frequency chosen after each touchdown (dotted: the learned γ's range {lo}–{hi})", fontsize=9)
+    return fig
+
+
 def constant_lengths(targets, measured: list[np.ndarray], paper: dict):
     fig, ax = plt.subplots(figsize=(5, 4), layout="constrained")
     data = [m[np.isfinite(m)] if len(m) else np.zeros(0) for m in measured]

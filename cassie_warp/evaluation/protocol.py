@@ -36,6 +36,8 @@ GAMMA_RULES = {
     "gamma in [0.9, 1.3]; swing ratio 0.45",
     "heuristic": "the paper's heuristic from a moving average of the commands (kernels/commands.py: "
     "gamma_heuristic), clamped to [0.9, 1.3]; swing ratio 0.45",
+    "learned": "the policy's 11th action squashed into [0.9, 1.3], taken one policy step after each touchdown "
+    "and held until one after the next (kernels/commands.py: clock_and_commands); swing ratio 0.45 unless learned",
 }
 
 # (label, half-width of the increment of L [m], half-width of the increment of theta [deg])

@@ -76,6 +76,23 @@ def _with_survival(cell: dict | None) -> str:
     return f"{pm(cell)} (surv. {pct(cell['survival'])}, hits {pct(cell['hit_rate_of_planned'])})"
 
 
+def _mode_name(mode: str) -> str:
+    return "Learned γ" if mode == "learned" else mode.capitalize()
+
+
+def _learned_vs_heuristic(table: dict, labels: list[str]) -> list:
+    """The learned row's mean error relative to the heuristic row's (negative: lower), per column."""
+    row = ["Learned γ vs Heuristic (ours)"]
+    for label in labels:
+        a, b = table["learned"].get(label), table["heuristic"].get(label)
+        if not a or not b or a["mean"] is None or not b["mean"]:
+            row.append("–")
+        else:
+            change = 100 * (a["mean"] / b["mean"] - 1)
+            row.append(f"{change:+.0f} % error, survival {pct(a['survival'])} vs {pct(b['survival'])}")
+    return row
+
+
 def random_section(d: dict) -> list[str]:
     table, c = d["summary"]["table"], d["config"]
     labels = [label for label, _, _ in RANDOM_RANGES]
@@ -83,7 +100,7 @@ def random_section(d: dict) -> list[str]:
     rows = []
     for mode in c["gamma_modes"]:
         cells = table.get(mode, {})
-        rows.append([f"{mode.capitalize()} (ours)"] + [_with_survival(cells.get(label)) for label in labels])
+        rows.append([f"{_mode_name(mode)} (ours)"] + [_with_survival(cells.get(label)) for label in labels])
         if mode in PAPER_RANDOM:
             rows.append([f"{mode.capitalize()} (paper)"] + [pm(p) for p in PAPER_RANDOM[mode]])
     goal_row = ["Goal: every row ≤ paper Heuristic"]
@@ -100,6 +117,8 @@ def random_section(d: dict) -> list[str]:
             worst = max(means)
             verdict = "met" if worst <= goal + 0.005 else f"not met, worst {worst:.2f} (+{worst - goal:.2f})"
             goal_row.append(f"≤ {goal:.2f}: {verdict}")
+    if "learned" in table and "heuristic" in table:
+        rows.append(_learned_vs_heuristic(table, labels))
     lines += _table(["γ \\ ΔU [m]"] + labels, rows + [goal_row])
     lines += [
         "",
@@ -116,6 +135,14 @@ def random_section(d: dict) -> list[str]:
         falls.setdefault(t["gamma_mode"], {})[t["range"]] = t["falls"]
     per_mode = [f"{m} " + " / ".join(str(falls[m].get(label, "–")) for label in labels) for m in falls]
     lines += [f"Worlds that fell (of {c['worlds']}, in the ranges' order): " + "; ".join(per_mode) + ".", ""]
+    if "learned" in c["gamma_modes"]:
+        lines += [
+            "The policy chooses γ (docs/learned_gamma.md): the Learned γ row is its own choice; in the "
+            "other rows the rule overrides it, same seeds and episodes.",
+            "",
+        ]
+    if d.get("gamma_plot"):
+        lines += [f"![chosen γ]({d['gamma_plot']})", ""]
     return lines + _files("random", d)
 
 
@@ -251,6 +278,8 @@ def write_report(out_dir: str | Path) -> Path:
         TOUCHDOWN_MEASUREMENT,
         "",
     ]
+    if m["settings"].get("clock_actions"):
+        lines += ["> A learned-gamma policy: it chooses γ in every experiment; `random` also runs the rules.", ""]
     if m["settings"].get("test_stand"):
         lines += ["> The pelvis was welded on a test stand: these numbers check the pipeline, not the policy.", ""]
     for name, data in results.items():

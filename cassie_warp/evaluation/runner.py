@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import torch
 
-from cassie_warp.config import ClockCfg, EnvCfg, footstep_env_cfg
+from cassie_warp.config import ClockCfg, CommandCfg, EnvCfg, footstep_env_cfg
 
 
 @dataclass
@@ -38,6 +38,11 @@ class EvalSettings:
     pipeline checks only: the policy was trained on its own clock."""
     sync_every: int = 64
     """Policy steps between host reads of the recorded history (and checks for the end of a run)."""
+    clock_actions: int = 0
+    """The policy's actions beyond the motors' (``Context`` sets it from the policy): 1 (gamma) or
+    2 (and the swing ratio) make every environment the learned-gamma variant, in which the policy
+    chooses gamma wherever an experiment would fix it; the random-command test still runs the
+    rules beside it."""
 
     @property
     def cycle(self) -> float:
@@ -59,6 +64,9 @@ def make_env_cfg(settings: EvalSettings, num_envs: int, max_steps: int, **comman
             setattr(cfg.sim, name[4:], value)
         else:
             setattr(cfg.commands, name, value)
+    if settings.clock_actions:
+        cfg.commands.gamma_mode = "learned"
+        cfg.commands.learn_swing_ratio = settings.clock_actions == 2
     return cfg
 
 
@@ -68,7 +76,7 @@ def make_env(settings: EvalSettings, num_envs: int, max_steps: int, **commands):
     return CassieFootstepEnv(make_env_cfg(settings, num_envs, max_steps, **commands), device=settings.device)
 
 
-_FIELDS = ("world", "foot", "step", "index", "command", "target", "position", "error", "heading")
+_FIELDS = ("world", "foot", "step", "index", "command", "target", "position", "error", "heading", "gamma")
 
 
 @dataclass
@@ -77,7 +85,9 @@ class Touchdowns:
 
     world, foot (0 left, 1 right), step (policy step, from 0, in which the touchdown happened),
     index (the foot's touchdown count before this one: 0 for its first), command (L, theta) the
-    target was made from, target and position (world ground plane [m]), error [m], heading [rad].
+    target was made from, target and position (world ground plane [m]), error [m], heading [rad],
+    gamma (the clock's rate over the half cycle that ended with this touchdown, set at or one policy
+    step after the previous touchdown).
     """
 
     world: np.ndarray
@@ -89,6 +99,7 @@ class Touchdowns:
     position: np.ndarray
     error: np.ndarray
     heading: np.ndarray
+    gamma: np.ndarray
 
     @classmethod
     def empty(cls) -> Touchdowns:
@@ -101,6 +112,7 @@ class Touchdowns:
             np.zeros((0, 2)),
             np.zeros((0, 2)),
             np.zeros((0, 2)),
+            z,
             z,
             z,
         )
@@ -139,6 +151,7 @@ class Touchdowns:
             "position": np.round(self.position, 5).tolist(),
             "error": np.round(self.error, 6).tolist(),
             "heading": np.round(self.heading, 5).tolist(),
+            "gamma": np.round(self.gamma, 5).tolist(),
         }
 
 
@@ -175,6 +188,7 @@ class _Recorder:
             "command": wp.to_torch(b.foot_cmd),
             "index": wp.to_torch(b.td_count),
             "heading": wp.to_torch(b.heading),
+            "gamma": wp.to_torch(b.gamma),
             # Where the stage kernel measured each touchdown (the simulator's foot positions move
             # on when a world is reset in the same step).
             "position": wp.to_torch(b.touchdown_pos),
@@ -190,7 +204,7 @@ class _Recorder:
         # The kernel measures a touchdown against the target as it was before the step, and then
         # replaces it; the command and count likewise.
         i = self.fill
-        for k in ("target", "command", "index", "heading"):
+        for k in ("target", "command", "index", "heading", "gamma"):
             self.hist[k][i].copy_(self.views[k])
 
     def after_step(self, falls: torch.Tensor) -> bool:
@@ -221,6 +235,7 @@ class _Recorder:
                 position=h["position"][t_idx, w_idx, f_idx, :2].astype(np.float64),
                 error=h["error"][t_idx, w_idx, f_idx].astype(np.float64),
                 heading=h["heading"][t_idx, w_idx].astype(np.float64),
+                gamma=h["gamma"][t_idx, w_idx].astype(np.float64),
             )
         )
         t_fall, w_fall = np.nonzero(h["fall"] > 0)
@@ -294,6 +309,8 @@ def rollout(
 
 def steps_for(settings: EvalSettings, touchdowns: int, gamma_min: float = 1.0) -> int:
     """A safe step budget for ``touchdowns`` touchdowns (both feet) at the slowest clock."""
+    if settings.clock_actions:
+        gamma_min = min(gamma_min, CommandCfg().gamma[0])
     return int(np.ceil(0.5 * touchdowns * settings.cycle / gamma_min)) + 2 * settings.sync_every
 
 

@@ -8,6 +8,8 @@ position + offset(U).
 
 from __future__ import annotations
 
+import math
+
 import warp as wp
 
 from cassie_warp.kernels.clock import advance_phase, crossed_touchdown, leg_phase
@@ -26,6 +28,7 @@ GAMMA_FIXED = wp.constant(1)
 GAMMA_LINEAR = wp.constant(2)
 GAMMA_HEURISTIC = wp.constant(3)
 GAMMA_EXTERNAL = wp.constant(4)
+GAMMA_LEARNED = wp.constant(5)
 
 
 @wp.struct
@@ -48,6 +51,11 @@ class CommandParams:
     avg_weight: float
     heuristic_lo: float
     heuristic_hi: float
+    learn_ratio: int
+    gamma_mid: float
+    gamma_half: float
+    ratio_mid: float
+    ratio_half: float
     cycle_steps: float
     policy_dt: float
 
@@ -80,6 +88,23 @@ def gamma_heuristic(average: wp.vec2, target: wp.vec2) -> float:
     if average[0] >= target[0] and wp.abs(wrap_angle(average[1] - target[1])) <= PI / 10.0:
         return (average[0] / wp.max(target[0], 1e-3)) * (average[0] / wp.max(target[0], 1e-3))
     return 1.0 / ((0.8 + delta) * (0.8 + delta))
+
+
+@wp.func
+def squash(action: float, mid: float, half: float, lo: float, hi: float) -> float:
+    """An unbounded action mapped smoothly into [lo, hi] = [mid - half, mid + half] (0 -> mid); a
+    non-finite one -> mid. The middle and half-width come from the host in double precision, so
+    that a value such as gamma = 1 is reached exactly (``unsquash``); the clamp keeps the rounding
+    of a saturated action inside the range."""
+    a = action
+    if not wp.isfinite(a):
+        a = 0.0
+    return wp.clamp(mid + half * wp.tanh(a), lo, hi)
+
+
+def unsquash(value: float, lo: float, hi: float) -> float:
+    """The action that ``squash`` maps to ``value`` in the range [lo, hi] (strictly inside it)."""
+    return math.atanh((value - 0.5 * (lo + hi)) / (0.5 * (hi - lo)))
 
 
 @wp.func
@@ -150,6 +175,8 @@ def clock_and_commands(
     increment_in: wp.array[wp.vec2],
     gamma_rule_in: wp.array[int],
     unstable_in: wp.array[int],
+    episode_step_in: wp.array[int],
+    clock_action_in: wp.array2d[float],
     # State (read and updated):
     phase: wp.array[float],
     gamma: wp.array[float],
@@ -174,9 +201,19 @@ def clock_and_commands(
 
     ``near_cap_out`` accumulates (touchdowns, error sum) of commands within ``cap_band_in`` of the
     longest length now sampled: a length curriculum's evidence. An unstable world (reset in this
-    step) measures nothing."""
+    step) measures nothing.
+
+    A learned-gamma world takes the policy's gamma (and swing ratio) in the first step of an
+    episode and in the step after each touchdown, the first whose action has seen the command
+    that touchdown issued, and holds it until the next: the clock integrates one gamma per half
+    cycle. ``touchdown_out`` still holds the previous step's touchdowns when the kernel starts."""
     w = wp.tid()
     rng = stream(seed, STREAM_COMMANDS, step_counter_in[0], w)
+    if gamma_rule_in[w] == GAMMA_LEARNED:
+        if episode_step_in[w] == 0 or touchdown_out[w, 0] + touchdown_out[w, 1] > 0:
+            gamma[w] = squash(clock_action_in[w, 0], p.gamma_mid, p.gamma_half, p.gamma_lo, p.gamma_hi)
+            if p.learn_ratio != 0:
+                swing_ratio[w] = squash(clock_action_in[w, 1], p.ratio_mid, p.ratio_half, p.ratio_lo, p.ratio_hi)
     heading[w] = heading[w] + turn_rate[w] * p.policy_dt
     old_phase = phase[w]
     new_phase = advance_phase(old_phase, gamma[w], p.cycle_steps)
@@ -224,7 +261,10 @@ def clock_and_commands(
         target[w, foot] = xy + command_offset(command, heading[w])
 
     if p.mode == MODE_TRAIN and wp.randf(rng) < p.resample_prob:
-        swing_ratio[w] = wp.randf(rng, p.ratio_lo, p.ratio_hi)
+        # Drawn even where the policy sets the ratio, so that every rule consumes one stream alike.
+        ratio = wp.randf(rng, p.ratio_lo, p.ratio_hi)
+        if not (gamma_rule_in[w] == GAMMA_LEARNED and p.learn_ratio != 0):
+            swing_ratio[w] = ratio
         if gamma_rule_in[w] == GAMMA_SAMPLED:
             gamma[w] = wp.randf(rng, p.gamma_lo, p.gamma_hi)
         pending, rng = sample_command(rng, p, length_max_in[0])

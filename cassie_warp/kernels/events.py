@@ -12,7 +12,7 @@ from cassie_warp.kernels.commands import (
     command_offset,
     sample_command,
 )
-from cassie_warp.kernels.rng import STREAM_RESET, stream
+from cassie_warp.kernels.rng import STREAM_RESET, element_draw, stream
 
 wp.set_module_options({"enable_backward": False})
 
@@ -112,6 +112,7 @@ def reset_worlds(
     nominal_ipos: wp.array[wp.vec3],
     nominal_damping: wp.array[float],
     nominal_friction: wp.array[wp.vec3],
+    geom_body: wp.array[int],
     world_mask_in: wp.array[wp.bool],
     # Out (simulator):
     reset_qpos_out: wp.array2d[float],
@@ -162,7 +163,9 @@ def reset_worlds(
     for i in range(2):
         reset_qvel_out[w, i] = float(rp.free_base) * wp.randf(rng, -rp.pelvis_vel_noise, rp.pelvis_vel_noise)
 
-    # Every body, joint and geom draws its own factor, as on a robot whose parts vary independently.
+    # Every body and joint draws its own factor, as on a robot whose parts vary independently; a
+    # body's geoms share one friction factor, drawn by body index, so that simulators whose models
+    # list different geoms (Newton keeps only the colliding ones) still draw the same factors.
     if rp.randomize != 0:
         torque_delay_out[w] = wp.randi(rng, rp.delay_lo, rp.delay_hi + 1)
         for b in range(nominal_mass.shape[0]):
@@ -176,8 +179,10 @@ def reset_worlds(
         body_ipos_out[w, rp.pelvis_body] = nominal_ipos[rp.pelvis_body] + wp.vec3(com_x, com_y, com_z)
         for d in range(nominal_damping.shape[0]):
             dof_damping_out[w, d] = nominal_damping[d] * wp.randf(rng, rp.damping_lo, rp.damping_hi)
+        friction_base = wp.randu(rng)
         for g in range(nominal_friction.shape[0]):
-            geom_friction_out[w, g] = nominal_friction[g] * wp.randf(rng, rp.friction_lo, rp.friction_hi)
+            factor = element_draw(friction_base, geom_body[g], rp.friction_lo, rp.friction_hi)
+            geom_friction_out[w, g] = nominal_friction[g] * factor
     else:
         torque_delay_out[w] = rp.nominal_delay
 

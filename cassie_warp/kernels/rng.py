@@ -19,6 +19,14 @@ NUM_STREAMS = wp.constant(4)
 
 
 @wp.func
+def element_draw(base: wp.uint32, element: int, lo: float, hi: float) -> float:
+    """A uniform draw in [lo, hi) keyed by an element's index (a body, say) under ``base``: the same
+    element gets the same draw whatever order, or however many others, a model lists."""
+    rng = wp.rand_init(int(base), element)
+    return wp.randf(rng, lo, hi)
+
+
+@wp.func
 def stream(seed: int, stage: int, step: int, world: int) -> wp.uint32:
     """The state of ``stage``'s stream of ``world`` at policy step ``step``; distinct
     (stage, step, world) never share a state, unlike additive offsets that can alias."""

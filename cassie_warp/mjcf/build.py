@@ -244,6 +244,38 @@ def add_terrain_tiles(spec: mujoco.MjSpec, tiles: int, size: float, keep_clear: 
     return count
 
 
+
+STONE_HALF_HEIGHT = 0.1
+
+
+def add_stepping_stones(spec: mujoco.MjSpec, boxes, pit_depth: float) -> int:
+    """Add static box stones with tops at z = 0, ``boxes[k] = (x, y, half_x, half_y)``, and sink the
+    floor plane to ``-pit_depth`` so that the ground between stones is a hole; return how many.
+
+    Stones follow each other as geoms of the world body (as terrain tiles do), so a simulator can
+    move each world's stones with ``CassieSim.set_terrain_heights``: a stone lowered below the pit
+    floor is a missing one.
+    """
+    floor = spec.geom("floor")
+    if floor is None:
+        raise ValueError("the model has no floor geom to sink")
+    floor.pos = [0.0, 0.0, -float(pit_depth)]
+    count = 0
+    for x, y, hx, hy in np.asarray(boxes, dtype=float).reshape(-1, 4):
+        g = spec.worldbody.add_geom(
+            name=f"stone_{count}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[hx, hy, STONE_HALF_HEIGHT],
+            pos=[x, y, -STONE_HALF_HEIGHT],
+        )
+        g.condim = 3
+        g.conaffinity = _FLOOR_CONAFFINITY
+        g.friction = [tables.FLOOR_FRICTION, 0.005, 0.0001]
+        g.rgba = [0.55, 0.5, 0.45, 1.0]
+        count += 1
+    return count
+
+
 TEST_STAND_SOLREF = (0.002, 1.0)
 
 

@@ -35,6 +35,15 @@ class MujocoFootstepEnv(CassieFootstepEnv):
         return MujocoCassieSim(sim_cfg, num_worlds, self.mujoco_options)
 
 
+def torch_threads_beside(pool_threads: int) -> int:
+    """Torch's intra-op threads for a CPU run whose MuJoCo pool has ``pool_threads``: half of them.
+
+    Torch's OpenMP workers spin for a while after each policy evaluation and then contend with
+    MuJoCo's pool; on 2 shared cores one torch thread trained faster than two (docs/cpu_training.md).
+    """
+    return max(1, pool_threads // 2)
+
+
 def make_env(backend: str, cfg: EnvCfg, device: str | None = None, options: MujocoOptions | None = None):
     """A footstep environment on ``backend`` (newton on ``device``, or mujoco on the CPU)."""
     if backend == "newton":

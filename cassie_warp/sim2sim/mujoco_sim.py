@@ -241,7 +241,8 @@ class MujocoCassieSim:
                         dtype=wp.vec3 if name in vec3 else float,
                     )
                     for name in DYNAMICS_FIELDS
-                }
+                },
+                geom_bodyid=wp.array(m.geom_bodyid, dtype=int),
             ),
         )
         # CPU Warp arrays share memory with these views.
@@ -284,9 +285,15 @@ class MujocoCassieSim:
 
     # ------------------------------------------------------------------ stepping
     def _sync_state(self) -> None:
+        self._sync_joints()
+        self._sync_feet()
+
+    def _sync_joints(self) -> None:
+        self._np["qpos"][:] = self._mj_qpos
+        self._np["qvel"][:] = self._mj_qvel
+
+    def _sync_feet(self) -> None:
         a = self._np
-        a["qpos"][:] = self._mj_qpos
-        a["qvel"][:] = self._mj_qvel
         a["foot_pos"][:] = self._site_xpos[:, self.foot_sites]
         v_local = self._sensordata[:, self._vel_cols]
         a["foot_vel"][:] = np.einsum("nfij,nfj->nfi", self._site_xmat[:, self.foot_sites].reshape(-1, 2, 3, 3), v_local)
@@ -298,7 +305,9 @@ class MujocoCassieSim:
         # velocimeters current (as CassieSim's post-step foot kinematics); the contact sensors keep
         # the forces of the step just taken (as CassieSim's efc forces).
         self.batch.step(stage=_VEL)
-        self._sync_state()
+        # The PD law reads the joints every step; the foot positions and world-frame velocities
+        # are read only after the policy period (the foot-speed sum uses the velocimeters' norm).
+        self._sync_joints()
         self._np["foot_force"] += self._sensordata[:, self._normal_cols].sum(axis=2)
         self._np["foot_speed"] += np.linalg.norm(self._sensordata[:, self._vel_cols], axis=2)
 
@@ -308,6 +317,7 @@ class MujocoCassieSim:
         self._np["foot_speed"][:] = 0.0
         for _ in range(self.substeps):
             self._physics_step()
+        self._sync_feet()
 
     def step(self) -> None:
         self.simulate()

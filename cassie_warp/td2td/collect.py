@@ -205,6 +205,7 @@ class BranchResult:
     fell: np.ndarray  # (S, C)
     reached: np.ndarray  # (S, C, 2) heading-frame touchdown offset reached
     steps: int  # policy steps the batch ran
+    next_obs: np.ndarray | None = None  # (S, C, 42) policy observation at that touchdown, NaN if none
 
 
 def branch(env, policy, store: WorldStore, slots: np.ndarray, commands: np.ndarray, max_steps: int) -> BranchResult:
@@ -236,6 +237,9 @@ def branch(env, policy, store: WorldStore, slots: np.ndarray, commands: np.ndarr
     lost = torch.zeros_like(labelled)
     error = torch.full((n,), float("nan"), device=dev)
     reached = torch.full((n, 2), float("nan"), device=dev)
+    # The next touchdown's state, as the walkers' own: the observation the policy acts on after it.
+    policy_obs = wp.to_torch(b.policy_obs)
+    next_obs = torch.full_like(policy_obs, float("nan"))
     active = torch.zeros_like(labelled)
     active[: s * c] = True
     obs = env.get_observations()["policy"]
@@ -250,6 +254,7 @@ def branch(env, policy, store: WorldStore, slots: np.ndarray, commands: np.ndarr
         new = pending & ~fell_now & ~lost_now & (touchdown[rows, foot] > 0)
         error = torch.where(new, step_error[rows, foot], error)
         reached = torch.where(new[:, None], touchdown_pos[rows, foot] - td_xy, reached)
+        next_obs = torch.where(new[:, None], policy_obs, next_obs)
         labelled |= new
         fell |= fell_now
         lost |= lost_now
@@ -262,6 +267,7 @@ def branch(env, policy, store: WorldStore, slots: np.ndarray, commands: np.ndarr
         fell=fell.cpu().numpy()[:k].reshape(s, c),
         reached=offset[:k].reshape(s, c, 2).astype(np.float32),
         steps=steps,
+        next_obs=next_obs.cpu().numpy()[:k].reshape(s, c, -1).astype(np.float32),
     )
 
 
@@ -281,7 +287,7 @@ def shard_arrays(
         out[:, cells] = per_cell
         return out.reshape((s, g.nx, g.ny) + per_cell.shape[2:])
 
-    return {
+    arrays = {
         "state_id": np.asarray(state_id, dtype=np.int64),
         "walker": np.asarray(slots, dtype=np.int64),
         "obs": store.slot("buf.policy_obs", slots).cpu().numpy().astype(np.float32),
@@ -296,6 +302,9 @@ def shard_arrays(
         "fell": grid_of(result.fell, False, bool),
         "reached": grid_of(result.reached, np.nan, np.float32),
     }
+    if result.next_obs is not None:
+        arrays["next_obs"] = grid_of(result.next_obs, np.nan, np.float32)
+    return arrays
 
 
 def collect(cfg: CollectCfg) -> Manifest:

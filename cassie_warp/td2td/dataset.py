@@ -13,6 +13,9 @@ JSON of the grid and collection it came from. Arrays per shard (S states, grid n
   error (S, nx, ny) float32    step error of each cell's command [m]; NaN: not collected or fell
   fell (S, nx, ny) bool        that branch fell before its touchdown
   reached (S, nx, ny, 2)       the touchdown offset actually reached, heading frame [m]
+  next_obs (S, nx, ny, 42)     the policy observation at that touchdown (NaN: fell); shards
+                               written before it was recorded lack it, and the state model
+                               (``cassie_warp.td2td.state_model``) refuses them by name
 
 The manifest lists finished shards; a collection that resumes skips them.
 """

@@ -119,24 +119,35 @@ class TD2TDModel:
     def save(self, path: str | os.PathLike, info: dict | None = None) -> None:
         if info is not None:
             self.info = dict(info)
-        blob = {
-            "format": FORMAT,
-            "arch": self.net.arch(),
-            "grid": self.grid.to_dict(),
-            "state_dict": {k: v.detach().cpu() for k, v in self.net.state_dict().items()},
-            "info": self.info,
-        }
-        atomic_write_bytes(path, lambda tmp: torch.save(blob, tmp))
+        write_model_file(path, FORMAT, self.net, self.grid, self.info)
 
     @classmethod
     def load(cls, path: str | os.PathLike, device: str = "cpu") -> TD2TDModel:
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"TD2TD model not found: {path}")
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-        if not isinstance(blob, dict) or blob.get("format") != FORMAT:
-            raise ValueError(f"{path} is not a TD2TD model ({FORMAT})")
+        blob = read_model_file(path, FORMAT, "TD2TD model")
         arch = blob["arch"]
         net = TD2TDNet(arch["nx"], arch["ny"], arch["in_dim"], arch["hidden"], tuple(arch["channels"]))
         net.load_state_dict(blob["state_dict"])
         return cls(net, GridSpec.from_dict(blob["grid"]), blob.get("info")).to(device)
+
+
+def write_model_file(path: str | os.PathLike, fmt: str, net: torch.nn.Module, grid: GridSpec, info) -> None:
+    """One self-describing file: format tag, architecture, grid, weights and training info."""
+    blob = {
+        "format": fmt,
+        "arch": net.arch(),
+        "grid": grid.to_dict(),
+        "state_dict": {k: v.detach().cpu() for k, v in net.state_dict().items()},
+        "info": info,
+    }
+    atomic_write_bytes(path, lambda tmp: torch.save(blob, tmp))
+
+
+def read_model_file(path: str | os.PathLike, fmt: str, what: str) -> dict:
+    """The contents of a file written by ``write_model_file`` with format ``fmt``; a clear error otherwise."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} not found: {path}")
+    blob = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(blob, dict) or blob.get("format") != fmt:
+        raise ValueError(f"{path} is not a {what} ({fmt})")
+    return blob

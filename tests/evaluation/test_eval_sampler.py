@@ -105,12 +105,12 @@ def test_heuristic_gamma_every_branch(stage):
         1.0,  # delta = hypot(0.1, 0.05) = 0.112 < 0.2
         (0.7 / 0.65) ** 2,  # delta = hypot(0.05, 0.25) = 0.255, shorter, |dtheta| = 0.25 <= pi/10: 1.1598
         1 / (0.8 + 0.22) ** 2,  # delta = 0.22, longer: 0.9612
-        1 / (0.8 + math.hypot(0.1, 0.4)) ** 2,  # shorter but |dtheta| = 0.4 > pi/10: 0.6 clamped to 0.9
+        1 / (0.8 + math.hypot(0.1, 0.4)) ** 2,  # shorter but |dtheta| = 0.4 > pi/10: 0.601, inside [0.5, 1.5]
     ]
     gamma, avg, s = touchdown_gamma(stage, "heuristic", average, target)
-    lo, hi = s.cfg.commands.gamma
+    lo, hi = s.cfg.commands.heuristic_gamma
+    assert lo < expected[3] < 0.9  # the third case, below the training range, kept by the heuristic's bounds
     assert np.allclose(gamma, np.clip(expected, lo, hi), atol=1e-5)
-    assert gamma[3] == pytest.approx(lo)
     for a, t, e in zip(average, target, expected):
         assert commands.gamma_heuristic(wp.vec2(*a), wp.vec2(*t)) == pytest.approx(e, rel=1e-5)
     # The moving average takes the new command in after gamma is set.

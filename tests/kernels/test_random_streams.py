@@ -1,6 +1,7 @@
 """Random draws of one reset or one command stage are independent, and stages never share a stream."""
 
 import numpy as np
+import pytest
 import warp as wp
 
 from cassie_warp import robot
@@ -10,13 +11,13 @@ from cassie_warp.params import GAMMA_MODES, command_params, reset_params
 from cassie_warp.state import EnvBuffers
 from test_command_stage import run_stage
 
-N = 4096
-# With 4096 samples a correlation estimate has a standard deviation of about 0.016.
-MAX_CORRELATION = 0.05
+# (worlds, bound): with 4096 samples a correlation estimate has a standard deviation of about
+# 0.016, so 0.05 is three of them; 65536 worlds check a five times tighter bound at five.
+SIZES = [(4096, 0.05), (65536, 0.02)]
 BODIES, DOFS, GEOMS = 4, 3, 3
 
 
-def assert_uncorrelated(columns: dict[str, np.ndarray]) -> None:
+def assert_uncorrelated(columns: dict[str, np.ndarray], bound: float) -> None:
     names = list(columns)
     data = np.stack([np.asarray(columns[k], dtype=np.float64) for k in names])
     assert np.all(data.std(axis=1) > 0), [k for k, row in zip(names, data) if row.std() == 0]
@@ -25,12 +26,13 @@ def assert_uncorrelated(columns: dict[str, np.ndarray]) -> None:
         (names[i], names[j], round(float(corr[i, j]), 3))
         for i in range(len(names))
         for j in range(i + 1, len(names))
-        if abs(corr[i, j]) >= MAX_CORRELATION
+        if abs(corr[i, j]) >= bound
     ]
     assert not bad, bad
 
 
-def test_draws_of_one_reset_are_independent():
+@pytest.mark.parametrize("N, bound", SIZES)
+def test_draws_of_one_reset_are_independent(N, bound):
     cfg = EnvCfg(num_envs=N)
     cfg.commands.turn_rate = (-0.5, 0.5)
     cp, rp = command_params(cfg), reset_params(cfg, pelvis_body=1)
@@ -47,10 +49,10 @@ def test_draws_of_one_reset_are_independent():
         events.reset_worlds,
         dim=N,
         inputs=[
-            rp, cp, 0, b.step_counter, b.command_length_max, wp.array(robot.STANDING_QPOS, dtype=float),
+            rp, cp, 2, b.step_counter, b.command_length_max, wp.array(robot.STANDING_QPOS, dtype=float),
             wp.array(robot.MOTOR_QPOS, dtype=int), b.constant_cmd, b.external_gamma, b.external_ratio, b.gamma_rule,
             ones(BODIES), ones(BODIES, wp.vec3), wp.zeros(BODIES, dtype=wp.vec3), ones(DOFS), ones(GEOMS, wp.vec3),
-            wp.full(N, True, dtype=wp.bool),
+            wp.array(np.arange(GEOMS), dtype=int), wp.full(N, True, dtype=wp.bool),
         ],
         outputs=[
             qpos, qvel, delay, mass, inertia, ipos, damping, friction, b.phase, b.gamma, b.swing_ratio, b.heading,
@@ -78,16 +80,18 @@ def test_draws_of_one_reset_are_independent():
     # One element of each per-element kind: all pairs of ~20 quantities keep the chance of a
     # 3-sigma estimate small; the elements among themselves are checked next.
     m, d, f = mass.numpy(), damping.numpy(), friction.numpy()[:, :, 0]
-    assert_uncorrelated({**columns, "mass_0": m[:, 0], "damping_0": d[:, 0], "friction_0": f[:, 0]})
+    assert_uncorrelated({**columns, "mass_0": m[:, 0], "damping_0": d[:, 0], "friction_0": f[:, 0]}, bound)
     assert_uncorrelated(
-        {"mass_0": m[:, 0], "mass_last": m[:, -1], "damping_0": d[:, 0], "damping_last": d[:, -1], "friction_last": f[:, -1]}
+        {"mass_0": m[:, 0], "mass_last": m[:, -1], "damping_0": d[:, 0], "damping_last": d[:, -1], "friction_last": f[:, -1]},
+        bound,
     )
     # Per element: the factors of one world's bodies differ, and stay within their range.
     assert (m.std(axis=1) > 0).all()
     assert m.min() >= cfg.randomization.mass_scale[0] and m.max() <= cfg.randomization.mass_scale[1]
 
 
-def test_draws_of_one_command_stage_are_independent():
+@pytest.mark.parametrize("N, bound", SIZES)
+def test_draws_of_one_command_stage_are_independent(N, bound):
     cfg = EnvCfg(num_envs=N)
     cfg.commands.turn_rate = (-0.5, 0.5)
     cfg.commands.resample_prob = 1.0
@@ -104,7 +108,8 @@ def test_draws_of_one_command_stage_are_independent():
             "length": cmd[:, 0],
             "angle": cmd[:, 1],
             "turn_rate": b.turn_rate.numpy(),
-        }
+        },
+        bound,
     )
 
 

@@ -1,0 +1,167 @@
+"""The planning evaluation: stepping-stone crossings per controller, density and gap width, and the
+chained model's 2/3-step reachable sets against simulation.
+
+Writes ``metrics.json``, ``table.md`` (the table docs/planning.md shows), ``success_vs_gap.png``
+and ``field_example.png`` (a moderate field with the planner's first plan and its touchdowns).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from cassie_warp.planning.execute import OUTCOMES, CrossingCfg, GreedyController, PlannerController, StraightController
+from cassie_warp.planning.planner import PlannerCfg
+from cassie_warp.planning.stones import StoneFieldCfg, field_layout
+
+CONTROLLERS = ("planner", "straight", "greedy")
+
+
+@dataclass
+class PlanEvalCfg:
+    policy: Path
+    """The walking policy (training checkpoint or exported/policy.pt)."""
+    error_model: Path = Path("assets/td2td/td2td_model.pt")
+    """The TD2TD error map."""
+    state_model: Path | None = Path("assets/td2td/state_model.pt")
+    """The TD2TD state model (None: the planner looks one step ahead and the IoU is skipped)."""
+    out: Path = Path("runs/planning/eval")
+    """Where metrics.json, table.md and the figures go."""
+    densities: tuple[float, ...] = (0.6, 0.8, 1.0)
+    """Probabilities that a grid stone is present."""
+    gaps: tuple[float, ...] = (0.05, 0.1, 0.15, 0.2)
+    """Gap widths between neighbouring stones [m]."""
+    fields: int = 32
+    """Fields per (density, gap); the default 3 x 4 x 32 = 384 fields per controller."""
+    moderate: tuple[float, float] = (0.8, 0.1)
+    """(density, gap) of the moderate fields (the figure's field; the ">= 90 %" target)."""
+    controllers: tuple[str, ...] = CONTROLLERS
+    """Which of planner, straight and greedy to run (each on the same fields)."""
+    straight_length: float | None = None
+    """Step length of the straight baseline [m] (None: the field's stone pitch)."""
+    stones: StoneFieldCfg = field(default_factory=StoneFieldCfg)
+    """The field (its gap and density are overridden per condition)."""
+    crossing: CrossingCfg = field(default_factory=CrossingCfg)
+    """The walk: step budget, warm-up, contacts, device."""
+    planner: PlannerCfg = field(default_factory=lambda: PlannerCfg(beam=64))
+    """Search settings."""
+    reach_states: int = 8
+    """Walker states of the reachability IoU (0: skip it)."""
+    reach_sequences: int = 256
+    """Command sequences simulated per state."""
+    reach_switch_touchdown: int = 5
+    """The walkers' touchdown at which the IoU's sequences start (the collection's)."""
+    seed: int = 0
+    """Seed of the fields (world w of condition c: seed + c, world w) and of the IoU run."""
+
+
+def controller(name: str, model, cfg: PlanEvalCfg, stones: StoneFieldCfg):
+    if name == "planner":
+        return PlannerController(model, cfg.planner)
+    if name == "straight":
+        return StraightController(cfg.straight_length or stones.pitch)
+    if name == "greedy":
+        return GreedyController(model, cfg.planner.threshold, cfg.planner.max_length)
+    raise SystemExit(f"unknown controller {name!r}; choose from {CONTROLLERS}")
+
+
+def evaluate(cfg: PlanEvalCfg) -> dict:
+    from cassie_warp.planning.execute import cross, make_stone_env
+    from cassie_warp.planning.models import LearnedStepModel
+    from cassie_warp.planning.plots import field_figure, success_figure
+    from cassie_warp.policy import load_policy
+
+    t0 = time.time()
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    model = LearnedStepModel.load(str(cfg.error_model), None if cfg.state_model is None else str(cfg.state_model))
+    if model.state_model is None:
+        cfg.planner.max_steps = 1
+    rows, example = [], None
+    for gi, gap in enumerate(cfg.gaps):
+        stones = replace(cfg.stones, gap=gap)
+        n = len(cfg.densities) * cfg.fields
+        fields = [
+            field_layout(replace(stones, density=d), cfg.seed + gi * len(cfg.densities) + di, w)
+            for di, d in enumerate(cfg.densities)
+            for w in range(cfg.fields)
+        ]
+        env, max_steps = make_stone_env(stones, n, cfg.crossing, out / "models", seed=cfg.seed)
+        policy = load_policy(cfg.policy, device=env.device)
+        for name in cfg.controllers:
+            ctl = controller(name, model, cfg, stones)
+            result = cross(env, policy, fields, ctl, cfg.crossing, max_steps)
+            for di, d in enumerate(cfg.densities):
+                worlds = np.arange(di * cfg.fields, (di + 1) * cfg.fields)
+                o = result.outcome[worlds]
+                row = {"controller": name, "density": d, "gap": gap, "fields": len(worlds)}
+                row["success"] = float(np.mean(o == 1))
+                row.update({v: float(np.mean(o == k)) for k, v in OUTCOMES.items() if k != 1})
+                if name == "planner":
+                    row["no_path_touchdowns"] = ctl.no_path
+                rows.append(row)
+                if name == "planner" and (d, gap) == tuple(cfg.moderate) and example is None:
+                    w = int(worlds[0])
+                    example = (fields[w], result.touchdowns[w], ctl.plans.get(w, []))
+    if example is None and "planner" in cfg.controllers:
+        print("the moderate condition is not among the densities and gaps: no field figure")
+    figs = {"success_vs_gap.png": success_figure(rows, cfg.densities, cfg.controllers)}
+    if example is not None:
+        figs["field_example.png"] = field_figure(*example, title="moderate field: first plan and executed touchdowns")
+    for name, fig in figs.items():
+        fig.savefig(out / name, dpi=130)
+    reach = None
+    if cfg.reach_states > 0 and model.state_model is not None:
+        from cassie_warp.planning.sim_reach import SimReachCfg, reach_iou
+
+        reach = reach_iou(
+            model,
+            SimReachCfg(
+                policy=cfg.policy,
+                states=cfg.reach_states,
+                sequences=cfg.reach_sequences,
+                threshold=cfg.planner.threshold,
+                seed=cfg.seed,
+                switch_touchdown=cfg.reach_switch_touchdown,
+                cycle_steps=cfg.crossing.cycle_steps,
+                device=cfg.crossing.device,
+            ),
+        )
+    metrics = {
+        "rows": rows,
+        "moderate": _moderate(rows, cfg.moderate),
+        "reachability_iou": reach,
+        "seconds": round(time.time() - t0, 1),
+        "config": json.loads(json.dumps(asdict(cfg), default=str)),
+    }
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    (out / "table.md").write_text(table(rows, cfg.controllers, reach))
+    return metrics
+
+
+def _moderate(rows, moderate) -> dict:
+    return {r["controller"]: r["success"] for r in rows if (r["density"], r["gap"]) == tuple(moderate)}
+
+
+def table(rows: list[dict], controllers, reach: dict | None) -> str:
+    """Markdown: success per (density, gap) for each controller, then the reachability IoU."""
+    lines = ["| density | gap [m] | " + " | ".join(controllers) + " |", "|---|---|" + "---|" * len(controllers)]
+    conds = sorted({(r["density"], r["gap"]) for r in rows})
+    for d, g in conds:
+        cells = []
+        for c in controllers:
+            r = next((x for x in rows if (x["density"], x["gap"], x["controller"]) == (d, g, c)), None)
+            cells.append("–" if r is None else f"{100 * r['success']:.0f} %")
+        lines.append(f"| {d:g} | {g:g} | " + " | ".join(cells) + " |")
+    if reach:
+        lines += ["", "| steps | sequence IoU | target-set IoU | reachable (sim) | reachable (model) |", "|---|---|---|---|---|"]
+        for k, v in reach.items():
+            lines.append(
+                f"| {k.split('_')[0]} | {v['sequence_iou']:.2f} | {v['target_set_iou']:.2f} | "
+                f"{100 * v['reachable_measured']:.0f} % | {100 * v['reachable_predicted']:.0f} % |"
+            )
+    return "\n".join(lines) + "\n"

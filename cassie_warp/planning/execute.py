@@ -1,0 +1,227 @@
+"""Walking stepping-stone fields in Newton: a controller picks each footstep at each touchdown.
+
+Every world gets its own field (``stones.field_layout``) and walks from the start platform with
+the policy in constant-command mode. After ``warmup_touchdowns`` in place, at every touchdown
+of either foot the controller sees that world's measured touchdown state and returns the command
+for that foot, which replaces the one the environment issued (as a TD2TD branch switches). A
+world fails when it falls or a touchdown lands off every stone; it succeeds when a touchdown
+lands on the goal platform.
+
+Controllers: ``PlannerController`` (re-plans from the measured state every touchdown and walks
+the plan's first command), ``StraightController`` (fixed-length steps straight at the goal) and
+``GreedyController`` (the one-step choice from the TD2TD map alone).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from cassie_warp.planning.footholds import Footholds
+from cassie_warp.planning.models import StepModel
+from cassie_warp.planning.planner import NoPath, PlannerCfg, TouchdownState, search
+from cassie_warp.planning.stones import StoneField, StoneFieldCfg
+from cassie_warp.planning.terrain import apply_fields, stone_model_xml
+from cassie_warp.td2td.grid import rotate
+from cassie_warp.td2td.model import REACHABLE_ERROR
+
+RUNNING, SUCCESS, FELL, OFF_STONE, TIMED_OUT = 0, 1, -1, -2, -3
+OUTCOMES = {SUCCESS: "success", FELL: "fell", OFF_STONE: "off_stone", TIMED_OUT: "timed_out"}
+
+
+@dataclass
+class CrossingCfg:
+    max_touchdowns: int = 40
+    """Touchdowns (both feet) a world gets to reach the goal."""
+    warmup_touchdowns: int = 2
+    """Touchdowns stepping in place on the start platform before the controller takes over."""
+    cycle_steps: float | None = None
+    """Gait cycle [policy steps] (None: the environment's default)."""
+    contacts_per_world: int = 48
+    """Contact capacity per world (feet across stone edges touch several boxes)."""
+    device: str | None = None
+    """cuda:0 or cpu (default: cuda:0 when present)."""
+
+
+def make_stone_env(field_cfg: StoneFieldCfg, num_worlds: int, cfg: CrossingCfg, folder: Path, seed: int = 0):
+    """The play environment on a stepping-stone model: constant commands, fixed gamma, the robot
+    facing +x at the origin, episodes longer than any crossing."""
+    from cassie_warp.config import footstep_env_cfg
+    from cassie_warp.env import CassieFootstepEnv
+
+    env_cfg = footstep_env_cfg(play=True, num_envs=num_worlds)
+    env_cfg.seed = seed
+    env_cfg.commands.mode = "constant"
+    env_cfg.commands.gamma_mode = "fixed"
+    env_cfg.observations.noise = False
+    env_cfg.randomization.init_yaw = (0.0, 0.0)
+    if cfg.cycle_steps is not None:
+        env_cfg.clock.cycle_steps = cfg.cycle_steps
+    env_cfg.sim.model_xml = stone_model_xml(field_cfg, folder)
+    env_cfg.sim.nconmax = cfg.contacts_per_world
+    env_cfg.sim.njmax = 4 * cfg.contacts_per_world + 48
+    steps = int(np.ceil((cfg.max_touchdowns + cfg.warmup_touchdowns + 2) * env_cfg.clock.cycle_steps / 2))
+    env_cfg.termination.episode_steps = steps + 10
+    device = cfg.device or ("cuda:0" if torch.cuda.is_available() else "cpu")
+    return CassieFootstepEnv(env_cfg, device=device), steps
+
+
+def issue_commands(env, worlds: np.ndarray, foot: np.ndarray, command: np.ndarray) -> None:
+    """Make ``command`` (k, 2) the one just issued at the touchdown of ``foot`` in ``worlds``.
+
+    The masked form of ``td2td.branching.switch_commands``: the foot's command and target (its
+    touchdown position + offset), the observed command and the constant-mode command."""
+    import warp as wp
+
+    from cassie_warp.td2td.branching import heading_offset_to_world
+
+    b, dev = env.buf, env.device
+    rows = torch.as_tensor(np.asarray(worlds), device=dev, dtype=torch.long)
+    f = torch.as_tensor(np.asarray(foot), device=dev, dtype=torch.long)
+    cmd = torch.as_tensor(np.asarray(command), device=dev, dtype=torch.float32).reshape(-1, 2)
+    heading = wp.to_torch(b.heading)[rows]
+    offset = heading_offset_to_world(torch.stack([cmd[:, 0], torch.zeros_like(cmd[:, 0])], -1), heading + cmd[:, 1])
+    wp.to_torch(b.foot_cmd)[rows, f] = cmd
+    wp.to_torch(b.target)[rows, f] = wp.to_torch(b.touchdown_pos)[rows, f] + offset
+    for name in ("last_cmd", "constant_cmd", "pending_cmd"):
+        wp.to_torch(getattr(b, name))[rows] = cmd
+    env.refresh_observations()
+
+
+class StraightController:
+    """Fixed-length steps straight at the goal."""
+
+    name = "straight"
+
+    def __init__(self, length: float = 0.3):
+        self.length = length
+
+    def __call__(self, world: int, state: TouchdownState, field: StoneField) -> tuple[float, float]:
+        d = field.goal - state.stance_xy
+        return self.length, float(np.angle(np.exp(1j * (np.arctan2(d[1], d[0]) - state.heading))))
+
+
+def _safe_cells(model: StepModel, state: TouchdownState, footholds: Footholds, threshold: float, max_length):
+    """Predicted errors, world targets and the mask of commands whose error is under the threshold
+    and under the margin of the stones both feet would land on."""
+    g = model.grid
+    err = model.errors(state.obs[None])[0]
+    off = rotate(g.cell_xy(), state.heading)
+    land = state.stance_xy + off
+    ok = err < threshold
+    if max_length is not None:
+        ok &= g.cell_commands()[:, 0] <= max_length
+    ok[ok] = err[ok] < footholds.margin(land[ok])
+    if state.other_xy is not None:
+        ok[ok] = err[ok] < footholds.margin(state.other_xy + off[ok])
+    return err, land, ok
+
+
+class GreedyController:
+    """One step of the TD2TD map: of the commands predicted safe, the one landing nearest the goal;
+    with none, the one whose error most undercuts its margin."""
+
+    name = "greedy"
+
+    def __init__(self, model: StepModel, threshold: float = REACHABLE_ERROR, max_length: float | None = 0.8):
+        self.model, self.threshold, self.max_length = model, threshold, max_length
+
+    def __call__(self, world: int, state: TouchdownState, field: StoneField) -> tuple[float, float]:
+        fh = field.footholds()
+        err, land, ok = _safe_cells(self.model, state, fh, self.threshold, self.max_length)
+        if ok.any():
+            k = np.flatnonzero(ok)[np.argmin(np.linalg.norm(land[ok] - field.goal, axis=1))]
+        else:
+            k = int(np.argmax(fh.margin(land) - err))
+        L, theta = self.model.grid.cell_commands()[k]
+        return float(L), float(theta)
+
+
+class PlannerController:
+    """Re-plans from the measured touchdown state and walks the plan's first command; without a
+    plan, the greedy choice."""
+
+    name = "planner"
+
+    def __init__(self, model: StepModel, cfg: PlannerCfg | None = None):
+        self.model, self.cfg = model, cfg or PlannerCfg()
+        self.greedy = GreedyController(model, self.cfg.threshold, self.cfg.max_length)
+        self.plans: dict[int, list[np.ndarray]] = {}
+        self.no_path = 0
+
+    def __call__(self, world: int, state: TouchdownState, field: StoneField) -> tuple[float, float]:
+        try:
+            result = search(state, field.goal, field.footholds(), self.model, self.cfg)
+        except NoPath:
+            self.no_path += 1
+            return self.greedy(world, state, field)
+        self.plans.setdefault(world, []).append(result.targets)
+        return result.commands[0] if result.commands else (0.0, 0.0)
+
+
+@dataclass
+class CrossingResult:
+    outcome: np.ndarray
+    """(N,) SUCCESS, FELL, OFF_STONE or TIMED_OUT."""
+    touchdowns: list[list[tuple[int, float, float, float, float]]] = field(default_factory=list)
+    """Per world: (foot, x, y, target x, target y) of every touchdown, in order."""
+
+    def success_rate(self, worlds=None) -> float:
+        o = self.outcome if worlds is None else self.outcome[np.asarray(worlds)]
+        return float(np.mean(o == SUCCESS)) if len(o) else float("nan")
+
+
+def cross(env, policy, fields: list[StoneField], controller, cfg: CrossingCfg, max_steps: int) -> CrossingResult:
+    """Every world walks its field with ``controller``; see the module docstring."""
+    import warp as wp
+
+    n = env.num_envs
+    if len(fields) != n:
+        raise ValueError(f"{len(fields)} fields for {n} worlds")
+    apply_fields(env.sim, fields)
+    footholds = [f.footholds() for f in fields]
+    env.set_constant_commands(np.zeros((n, 2)))
+    env.reset()
+    policy.reset(n)
+    b = env.buf
+    outcome = np.full(n, RUNNING)
+    count = np.zeros(n, dtype=np.int64)
+    log: list[list] = [[] for _ in range(n)]
+    obs = env.get_observations()["policy"]
+    for _ in range(max_steps):
+        obs, _, dones, _ = env.step(policy.act(obs))
+        obs = obs["policy"]
+        policy.reset_done(dones)
+        outcome[(outcome == RUNNING) & (b.terminated.numpy() > 0)] = FELL
+        td = b.touchdown.numpy()
+        worlds = np.flatnonzero((outcome == RUNNING) & (td.sum(1) > 0))
+        if len(worlds):
+            pos, target = b.touchdown_pos.numpy(), b.target.numpy()
+            heading, state_obs = b.heading.numpy(), b.policy_obs.numpy()
+            chosen = []
+            for w in worlds:
+                foot = int(np.argmax(td[w]))
+                p = pos[w, foot].astype(np.float64)
+                log[w].append((foot, *p, *target[w, foot]))
+                count[w] += 1
+                if not footholds[w].contains(p):
+                    outcome[w] = OFF_STONE
+                elif fields[w].on_goal(p):
+                    outcome[w] = SUCCESS
+                elif count[w] >= cfg.max_touchdowns + cfg.warmup_touchdowns:
+                    outcome[w] = TIMED_OUT
+                elif count[w] > cfg.warmup_touchdowns:
+                    state = TouchdownState(state_obs[w], p, float(heading[w]), pos[w, 1 - foot].astype(np.float64))
+                    chosen.append((w, foot, controller(int(w), state, fields[w])))
+            if chosen:
+                w_, f_, c_ = zip(*chosen)
+                with wp.ScopedDevice(env.wp_device):
+                    issue_commands(env, np.array(w_), np.array(f_), np.array(c_))
+                obs = env.get_observations()["policy"]
+        if not (outcome == RUNNING).any():
+            break
+    outcome[outcome == RUNNING] = TIMED_OUT
+    return CrossingResult(outcome, log)

@@ -1,0 +1,62 @@
+"""Footstep planning over stepping stones with the TD2TD models.
+
+    python tasks/plan.py train-state --data runs/td2td/data --out runs/td2td/state_model
+    python tasks/plan.py once --state-model runs/td2td/state_model/state_model.pt
+    python tasks/plan.py evaluate --policy runs/x/exported/policy.pt \
+        --error-model assets/td2td/td2td_model.pt --state-model assets/td2td/state_model.pt --out docs/planning
+
+See docs/planning.md.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import tyro
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from cassie_warp.planning.evaluate import PlanEvalCfg
+from cassie_warp.planning.once import PlanOnceCfg
+from cassie_warp.td2td.state_model import StateTrainCfg
+
+Command = (
+    Annotated[
+        StateTrainCfg, tyro.conf.subcommand("train-state", description="Train the next-touchdown state model.")
+    ]
+    | Annotated[PlanOnceCfg, tyro.conf.subcommand("once", description="Plan once from a recorded state; draw it.")]
+    | Annotated[
+        PlanEvalCfg,
+        tyro.conf.subcommand("evaluate", description="Crossing success vs baselines, reachability IoU, figures."),
+    ]
+)
+
+
+def main(cmd) -> object:
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING
+    if isinstance(cmd, StateTrainCfg):
+        from cassie_warp.td2td.state_model import train_state_model
+
+        result = {"checkpoint": str(train_state_model(cmd))}
+    elif isinstance(cmd, PlanOnceCfg):
+        from cassie_warp.planning.once import plan_once
+
+        result = plan_once(cmd)
+    else:
+        from cassie_warp.planning.evaluate import evaluate
+
+        metrics = evaluate(cmd)
+        result = {k: metrics[k] for k in ("moderate", "reachability_iou", "seconds")}
+    print(json.dumps(result, indent=2, default=str))
+    return result
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Command))

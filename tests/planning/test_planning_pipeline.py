@@ -1,0 +1,71 @@
+"""End to end on CPU with the untrained policy: collect next-touchdown states, train the state
+model, plan once, and run the whole planning evaluation on a tiny field."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from helpers import load_script
+
+from cassie_warp.td2td import GridSpec, TD2TDModel, TD2TDNet
+from cassie_warp.td2td.collect import CollectCfg, collect
+from cassie_warp.td2td.dataset import load_data
+
+REPO = Path(__file__).resolve().parents[2]
+CELLS = (4 * 30 + 15, 12 * 30 + 14, 12 * 30 + 27, 16 * 30 + 15)
+
+
+@pytest.mark.slow
+def test_planning_pipeline(tiny_checkpoint, tmp_path):
+    plan_task = load_script("plan_task", REPO / "tasks" / "plan.py")
+    cfg = CollectCfg(
+        policy=tiny_checkpoint, out=tmp_path / "data", device="cpu", quiet=True, num_states=2,
+        states_per_batch=1, cells=CELLS, switch_touchdown=2,
+    )  # fmt: skip
+    # A short gait cycle: the untrained policy reaches its touchdowns before it falls.
+    cfg.env.clock.cycle_steps = 8.0
+    collect(cfg)
+    data = load_data(tmp_path / "data")
+    nxt = data["next_obs"].reshape(len(data), -1, 42)[:, list(CELLS)]
+    reached = ~data["fell"].reshape(len(data), -1)[:, list(CELLS)]
+    assert reached.any()
+    # The next touchdown's observation: the cell's command is the one issued there (constant
+    # mode), and the clock is back at the switching touchdown's phase.
+    cmd = data.grid.cell_commands()[list(CELLS)]
+    np.testing.assert_allclose(nxt[reached][:, 40:42], np.broadcast_to(cmd, nxt.shape[:2] + (2,))[reached], atol=1e-5)
+    np.testing.assert_allclose(nxt[..., 35:37][reached], np.repeat(data["obs"][:, None, 35:37], 4, 1)[reached], atol=1e-4)
+    assert np.isnan(data["next_obs"].reshape(len(data), -1, 42)[:, 0]).all()
+
+    state_model = plan_task.main(
+        plan_task.StateTrainCfg(data=tmp_path / "data", out=tmp_path / "sm", epochs=2, device="cpu", quiet=True)
+    )["checkpoint"]
+    torch.manual_seed(0)
+    TD2TDModel(TD2TDNet(30, 30), GridSpec()).save(tmp_path / "em.pt")
+
+    once = plan_task.PlanOnceCfg(
+        data=tmp_path / "data", error_model=tmp_path / "em.pt", state_model=Path(state_model), out=tmp_path / "p.png"
+    )
+    once.planner.max_steps = 3
+    result = plan_task.main(once)
+    assert result["path"] is False or len(result["commands"]) <= 3
+
+    from cassie_warp.planning.evaluate import PlanEvalCfg
+    from cassie_warp.planning.execute import CrossingCfg
+    from cassie_warp.planning.stones import StoneFieldCfg
+
+    ev = PlanEvalCfg(
+        policy=tiny_checkpoint, error_model=tmp_path / "em.pt", state_model=Path(state_model), out=tmp_path / "eval",
+        densities=(0.8,), gaps=(0.1,), fields=2, stones=StoneFieldCfg(rows=2, cols=3),
+        crossing=CrossingCfg(max_touchdowns=3, cycle_steps=8.0, device="cpu"),
+        reach_states=1, reach_sequences=4, reach_switch_touchdown=2,
+    )  # fmt: skip
+    ev.planner.max_steps = 3
+    plan_task.main(ev)
+    metrics = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    assert {r["controller"] for r in metrics["rows"]} == {"planner", "straight", "greedy"}
+    assert all(r["fields"] == 2 for r in metrics["rows"])
+    assert set(metrics["reachability_iou"]) == {"1_step", "2_step", "3_step"}
+    for name in ("table.md", "success_vs_gap.png", "field_example.png"):
+        assert (tmp_path / "eval" / name).is_file()
