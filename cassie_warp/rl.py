@@ -246,6 +246,11 @@ class ProgressLogger(Logger):
     def wall_clock(self) -> float:
         return self.wall_clock_offset + time.time() - self.start_time
 
+    def init_logging_writer(self) -> None:
+        # rsl-rl announces where it stores the code state; only --verbose shows that.
+        with contextlib.redirect_stdout(io.StringIO()) if not self.verbose else contextlib.nullcontext():
+            super().init_logging_writer()
+
     def log(self, it, start_it, total_it, collect_time, learn_time, **kwargs):
         buffer = io.StringIO()
         with contextlib.redirect_stdout(buffer) if not self.verbose else contextlib.nullcontext():

@@ -25,7 +25,7 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from cassie_warp import cli  # noqa: E402
-from cassie_warp.evaluation.experiments import RandomCfg, SweepCfg, run_random, run_sweep  # noqa: E402
+from cassie_warp.evaluation.experiments import RandomCfg, SweepCfg, check_experiment_cfg, run_random, run_sweep  # noqa: E402
 from cassie_warp.evaluation.hardware import (  # noqa: E402
     ConstantCfg,
     ManeuverCfg,
@@ -124,6 +124,8 @@ def main(args: EvalArgs) -> Path:
     # Bad values and files fail here, before any simulator is built.
     with cli.checked():
         make_env_cfg(settings, num_envs=1, max_steps=1).validate()
+        for name in names:
+            check_experiment_cfg(name, getattr(args, name))
     policy = cli.load_policy(args.policy, device)
     with cli.checked("--out"):
         ctx = Context(settings, Path(args.policy), out, policy=policy, verbose=True)

@@ -84,6 +84,8 @@ def test_train(capsys, files, tmp_path, argv, expected):
         (["--policy", "{foreign}"], "cannot use policy file"),
         (["--policy", "{good}", "--cycle-steps", "0.5"], "clock.cycle_steps must exceed 1"),
         (["--policy", "{good}", "--device", "cuda:7"], "device 'cuda:7' is not available"),
+        (["--policy", "{good}", "--random.ranges", "0", "7"], "random.ranges: [7] are not indices"),
+        (["--policy", "{good}", "--random.worlds", "0"], "random.worlds must be positive"),
     ],
 )
 def test_evaluate(capsys, files, tmp_path, argv, expected):

@@ -186,10 +186,28 @@ def random_test_commands(gamma_mode: str, range_index: int, min_increment: float
     }
 
 
-def run_random(ctx: Context, cfg: RandomCfg) -> dict:
-    bad = [r for r in cfg.ranges if not 0 <= r < len(RANDOM_RANGES)]
+def check_experiment_cfg(section: str, cfg) -> None:
+    """Refuse an experiment's configuration before anything runs: every count is positive (or, for
+    warm-up counts, non-negative) and the random test's ranges exist."""
+    from dataclasses import fields
+
+    for f in fields(cfg):
+        value = getattr(cfg, f.name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            continue
+        lowest = 0 if f.name in ("settle", "ramp_steps", "initial_length", "min_increment", "x_min") else None
+        if lowest is not None:
+            if value < lowest:
+                raise ValueError(f"{section}.{f.name} must be >= {lowest}, got {value}")
+        elif not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{section}.{f.name} must be positive, got {value}")
+    bad = [r for r in getattr(cfg, "ranges", ()) if not 0 <= r < len(RANDOM_RANGES)]
     if bad:
-        raise ValueError(f"random.ranges: {bad} are not indices of the {len(RANDOM_RANGES)} ranges {RANDOM_RANGES}")
+        raise ValueError(f"{section}.ranges: {bad} are not indices of the {len(RANDOM_RANGES)} ranges {RANDOM_RANGES}")
+
+
+def run_random(ctx: Context, cfg: RandomCfg) -> dict:
+    check_experiment_cfg("random", cfg)
     t0 = time.perf_counter()
     need = cfg.settle + cfg.footsteps
     modes = tuple(cfg.gamma_modes)
