@@ -1,6 +1,7 @@
 """The learned-gamma variant: pinned to gamma = 1 it is the paper's task with fixed gamma; it trains,
 exports and evaluates end to end; checkpoints of the other task are refused."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -151,3 +152,14 @@ def test_random_commands_add_the_learned_row_and_the_gamma_plot(learned_checkpoi
     assert len(choices["gamma"]) == 2 * (4 - 1)  # consecutive touchdown pairs of each world
     text = write_report(tmp_path).read_text()
     assert "| Learned γ (ours) |" in text and "Learned γ vs Heuristic" in text and "(random_gamma.png)" in text
+
+
+def test_sim2sim_walks_a_learned_gamma_policy_in_both_simulators(learned_checkpoint, tmp_path):
+    sim2sim = load_script("sim2sim_tool", REPO / "tools" / "sim2sim.py")
+    out = tmp_path / "report"
+    argv = ["--policy", str(learned_checkpoint), "--out", str(out), "--duration", "1", "--warmup", "0"]
+    argv += ["--tests", "constant", "--constant", "0.3:0", "--newton-device", "cpu", "--newton-physics", "training"]
+    argv += ["--max-fall-rate", "1", "--max-gap", "1", "--max-push-fall-gap", "1"]
+    assert sim2sim.main(argv) == 0
+    report = json.loads(out.with_suffix(".json").read_text())
+    assert set(report["newton"]) == set(report["mujoco"]) == {"constant"}

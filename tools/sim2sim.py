@@ -24,7 +24,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from cassie_warp import cli
+from cassie_warp import cli, robot
 from cassie_warp.sim2sim.render import pick_gl_backend  # imports no mujoco
 
 if __name__ == "__main__" and any(a == "--video" or a.startswith("--video=") for a in sys.argv[1:]):
@@ -198,8 +198,10 @@ def run(args, make_policy=None) -> int:
     suite = suite_cfg(args)
     if make_policy is None:
         # A file that is no usable policy is refused now, before any simulator is built.
-        cli.load_policy(args.policy)
+        clock_actions = int(getattr(cli.load_policy(args.policy), "num_actions", robot.NU)) - robot.NU
         make_policy = lambda env: load_policy(args.policy, device=env.device)
+    else:
+        clock_actions = 0
     device = args.newton_device or ("cuda:0" if torch.cuda.is_available() else "cpu")
     if not args.no_newton:
         cli.check_device(device)
@@ -213,6 +215,10 @@ def run(args, make_policy=None) -> int:
     newton_cfg = footstep_env_cfg(play=True, num_envs=1, fast_physics=args.newton_physics == "training")
     for cfg in (mujoco_cfg, newton_cfg):
         cfg.seed = args.seed
+        # A policy that chooses its step frequency walks in the learned-gamma task.
+        if clock_actions:
+            cfg.commands.gamma_mode = "learned"
+            cfg.commands.learn_swing_ratio = clock_actions == 2
     variants = [options]
     for name, values in args.sweep:
         variants += [replace(options, **{SWEEPABLE[name][0]: v}) for v in values]

@@ -142,7 +142,9 @@ def group_env_cfg(base: EnvCfg, suite: SuiteCfg, mode: str, num_worlds: int, pol
     cfg = copy.deepcopy(base)
     cfg.num_envs = num_worlds
     c = cfg.commands
-    c.mode, c.gamma_mode = mode, "fixed"
+    c.mode = mode
+    # A learned-gamma policy keeps choosing its step frequency; every other runs at a fixed gamma.
+    c.gamma_mode = "learned" if base.commands.gamma_mode == "learned" else "fixed"
     c.fixed_gamma, c.fixed_swing_ratio = suite.gamma, suite.swing_ratio
     c.increment_length, c.increment_angle = suite.random_increment[0], math.radians(suite.random_increment[1])
     # Episodes outlast the run: a world's episode ends only when it falls.
