@@ -145,7 +145,13 @@ class FakeEnv:
 
 @pytest.mark.parametrize(
     "near_error, near_count, fall_rate, raised",
-    [(0.15, 100, 0.1, True), (0.25, 100, 0.1, False), (float("nan"), 0, 0.1, False), (0.15, 10, 0.1, False), (0.15, 100, 0.5, False)],
+    [
+        (0.15, 100, 0.1, True),
+        (0.25, 100, 0.1, False),
+        (float("nan"), 0, 0.1, False),
+        (0.15, 10, 0.1, False),
+        (0.15, 100, 0.5, False),
+    ],
 )
 def test_curriculum_gates_on_the_commands_near_the_cap(near_error, near_count, fall_rate, raised):
     from cassie_warp.rl import CommandCurriculum, CurriculumCfg
@@ -153,5 +159,6 @@ def test_curriculum_gates_on_the_commands_near_the_cap(near_error, near_count, f
     env = FakeEnv()
     cur = CommandCurriculum(CurriculumCfg(start_length=0.3, increment=0.05), env, 0.8)
     # The mean over all lengths is good in every case: only the near-cap evidence decides.
-    cur.update({"fall_rate": fall_rate, "step_error_mean": 0.05, "near_cap_step_error_mean": near_error, "near_cap_touchdowns": near_count})
+    stats = {"fall_rate": fall_rate, "step_error_mean": 0.05}
+    cur.update({**stats, "near_cap_step_error_mean": near_error, "near_cap_touchdowns": near_count})
     assert cur.length == pytest.approx(0.35 if raised else 0.3)

@@ -44,13 +44,7 @@ def touchdown_gammas(commands: dict, bounds: tuple[float, float], worlds: int, s
     b.increment.fill_(wp.vec2(cfg.commands.increment_length, cfg.commands.increment_angle))
     b.phase.assign(np.random.default_rng(seed).uniform(0, 1, worlds).astype(np.float32))
     foot_pos = wp.zeros((worlds, 2), dtype=wp.vec3)
-    named = {"p": p, "seed": seed, "length_max": b.command_length_max, "foot_pos": foot_pos}
-    args = [
-        named.get(a.label.removesuffix("_in").removesuffix("_out"))
-        if a.label.removesuffix("_in").removesuffix("_out") in named
-        else getattr(b, a.label.removesuffix("_in").removesuffix("_out"))
-        for a in command_kernels.clock_and_commands.adj.args
-    ]
+    args = command_kernels.clock_and_commands_inputs(p, seed, b, foot_pos)
     out = []
     for step in range(steps):
         b.step_counter.assign([step])

@@ -75,9 +75,12 @@ def main(argv=None) -> dict:
         rows["env kernels + physics uncaptured"] = timed(env._step_body, args.repeats, sync)
     cfg = PPOCfg()
     obs = TensorDict({"policy": env.obs_policy.clone()}, batch_size=[args.worlds])
-    actor = RNNModel(obs, {"actor": ["policy"]}, "actor", env.num_actions, **{k: v for k, v in _model_cfg(cfg, True).items() if k != "class_name"}).to(env.device)
+    model_cfg = {k: v for k, v in _model_cfg(cfg, True).items() if k != "class_name"}
+    actor = RNNModel(obs, {"actor": ["policy"]}, "actor", env.num_actions, **model_cfg).to(env.device)
+    torch_sync = torch.cuda.synchronize if env.device != "cpu" else (lambda: None)
     with torch.inference_mode():
-        rows["policy inference"] = timed(lambda: actor(obs), args.repeats, torch.cuda.synchronize if env.device != "cpu" else (lambda: None))
+        actor(obs)  # first call: cuDNN set-up, not inference
+        rows["policy inference"] = timed(lambda: actor(obs), args.repeats, torch_sync)
     rows["env overhead share of captured step"] = 1.0 - rows["physics_captured"] / rows["env_step_captured"]
     gpu = torch.cuda.get_device_name(env.device) if env.device != "cpu" else "cpu"
     for k, v in rows.items():

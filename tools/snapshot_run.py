@@ -34,6 +34,7 @@ def snapshot(run_dir: Path, name: str, dest_root: Path = REPO / "assets" / "poli
     config_path = run_dir / "config.json"
     config = json.loads(config_path.read_text()) if config_path.is_file() else {}
     dest = dest_root / name
+    shown = dest.relative_to(REPO) if dest.is_relative_to(REPO) else dest
     atomic_write_bytes(dest / "model.pt", lambda tmp: shutil.copyfile(checkpoint, tmp))
     progress = {
         "name": name,
@@ -47,8 +48,8 @@ def snapshot(run_dir: Path, name: str, dest_root: Path = REPO / "assets" / "poli
         "git_commit": config.get("git_commit"),
         "train_args": config.get("args"),
         "source_checkpoint": checkpoint.name,
-        "continue_with": f"python tasks/train.py --resume {dest.relative_to(REPO) if dest.is_relative_to(REPO) else dest}/model.pt "
-        f"--run-dir {run_dir} (plus the run's options in train_args)",
+        "continue_with": f"python tasks/train.py --resume {shown}/model.pt --run-dir {run_dir} "
+        "(plus the run's options in train_args)",
     }
     atomic_write_json(dest / "progress.json", progress)
     return dest

@@ -270,3 +270,14 @@ def clock_and_commands(
         pending, rng = sample_command(rng, p, length_max_in[0])
         pending_cmd[w] = pending
         turn_rate[w] = wp.randf(rng, p.turn_lo, p.turn_hi)
+
+
+def clock_and_commands_inputs(p: CommandParams, seed: int, buffers, foot_pos: wp.array) -> list:
+    """The stage's arguments in kernel order, for running it without a simulator (tests, tools):
+    the buffer of each argument is the ``EnvBuffers`` field of its name without ``_in``/``_out``."""
+    named = {"p": p, "seed": seed, "length_max": buffers.command_length_max, "foot_pos": foot_pos}
+    args = []
+    for arg in clock_and_commands.adj.args:
+        name = arg.label.removesuffix("_in").removesuffix("_out")
+        args.append(named[name] if name in named else getattr(buffers, name))
+    return args

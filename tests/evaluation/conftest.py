@@ -36,12 +36,7 @@ class Stage:
     def launch(self) -> None:
         b = self.b
         b.step_counter.assign([self.step])
-        named = {"p": self.p, "seed": self.seed, "length_max": b.command_length_max, "foot_pos": self.foot_pos}
-        # Arguments by name: the kernel's argument list follows the buffers it reads and writes.
-        args = []
-        for arg in commands.clock_and_commands.adj.args:
-            name = arg.label.removesuffix("_in").removesuffix("_out")
-            args.append(named[name] if name in named else getattr(b, name))
+        args = commands.clock_and_commands_inputs(self.p, self.seed, b, self.foot_pos)
         wp.launch(commands.clock_and_commands, dim=self.n, inputs=args)
         self.step += 1
 

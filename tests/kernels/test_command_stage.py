@@ -13,11 +13,7 @@ from cassie_warp.state import EnvBuffers
 
 def run_stage(p, b: EnvBuffers, foot_pos: wp.array, step: int, seed: int = 7):
     b.step_counter.assign([step])
-    named = {"p": p, "seed": seed, "length_max": b.command_length_max, "foot_pos": foot_pos}
-    args = []
-    for arg in commands.clock_and_commands.adj.args:
-        name = arg.label.removesuffix("_in").removesuffix("_out")
-        args.append(named[name] if name in named else getattr(b, name))
+    args = commands.clock_and_commands_inputs(p, seed, b, foot_pos)
     wp.launch(commands.clock_and_commands, dim=b.phase.shape[0], inputs=args)
 
 

@@ -82,7 +82,13 @@ def test_draws_of_one_reset_are_independent(N, bound):
     m, d, f = mass.numpy(), damping.numpy(), friction.numpy()[:, :, 0]
     assert_uncorrelated({**columns, "mass_0": m[:, 0], "damping_0": d[:, 0], "friction_0": f[:, 0]}, bound)
     assert_uncorrelated(
-        {"mass_0": m[:, 0], "mass_last": m[:, -1], "damping_0": d[:, 0], "damping_last": d[:, -1], "friction_last": f[:, -1]},
+        {
+            "mass_0": m[:, 0],
+            "mass_last": m[:, -1],
+            "damping_0": d[:, 0],
+            "damping_last": d[:, -1],
+            "friction_last": f[:, -1],
+        },
         bound,
     )
     # Per element: the factors of one world's bodies differ, and stay within their range.
