@@ -74,8 +74,11 @@ class CurriculumCfg:
 
     The paper trains without it (``--curriculum.enabled False``)."""
 
-    enabled: bool = True
-    """Start with short steps; without it every length of the range is trained from the start."""
+    enabled: bool = False
+    """Start with short steps; without it (the paper's way, and the default) every length of the
+    range is trained from the start. On the CPU the gate held the cap at 0.3 m for 1300
+    iterations (the error near the cap stayed ~0.25 m), while the paper's tests ask for steps of
+    up to 0.6 m (docs/RESULTS.md)."""
     start_length: float = 0.3
     """Initial cap on the command length L [m]."""
     increment: float = 0.05
@@ -377,7 +380,8 @@ class CassieRunner(OnPolicyRunner):
             self.env.buf.step_counter.assign([counter])
         self.logger.wall_clock_offset = float(data["infos"].get("wall_clock_s", 0.0))
         length = data["infos"].get("command_length_max")
-        if length is not None:
+        # Without a curriculum every length is trained, whatever cap the checkpoint's run had reached.
+        if length is not None and self.curriculum.cfg.enabled:
             self.curriculum.length = length
             self.env.set_command_length_max(length)
         return data["infos"]

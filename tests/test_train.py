@@ -157,8 +157,20 @@ def test_curriculum_gates_on_the_commands_near_the_cap(near_error, near_count, f
     from cassie_warp.rl import CommandCurriculum, CurriculumCfg
 
     env = FakeEnv()
-    cur = CommandCurriculum(CurriculumCfg(start_length=0.3, increment=0.05), env, 0.8)
+    cur = CommandCurriculum(CurriculumCfg(enabled=True, start_length=0.3, increment=0.05), env, 0.8)
     # The mean over all lengths is good in every case: only the near-cap evidence decides.
     stats = {"fall_rate": fall_rate, "step_error_mean": 0.05}
     cur.update({**stats, "near_cap_step_error_mean": near_error, "near_cap_touchdowns": near_count})
     assert cur.length == pytest.approx(0.35 if raised else 0.3)
+
+
+def test_without_a_curriculum_a_resumed_run_trains_every_length(tmp_path):
+    """A checkpoint of a curriculum run (cap 0.3 m) resumed without one samples the whole range."""
+    from cassie_warp.rl import CurriculumCfg
+
+    args = tiny_args(tmp_path / "capped")
+    args.curriculum = CurriculumCfg(enabled=True)
+    capped = train.main(args)
+    assert read_checkpoint(capped)["infos"]["command_length_max"] == pytest.approx(0.3)
+    free = train.main(tiny_args(tmp_path / "free", resume=capped))
+    assert read_checkpoint(free)["infos"]["command_length_max"] == pytest.approx(0.8)
