@@ -17,7 +17,10 @@ def read_metrics(run: Path) -> list[dict]:
     path = run / "metrics.jsonl" if run.is_dir() else run
     if not path.is_file():
         raise FileNotFoundError(f"no metrics.jsonl at {path}")
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    # A run resumed from an older checkpoint logs its iterations again: the newest row counts.
+    latest = {r["iteration"]: r for r in rows}
+    return [latest[k] for k in sorted(latest)]
 
 
 def main(argv=None) -> Path:
