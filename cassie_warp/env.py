@@ -314,7 +314,8 @@ class CassieFootstepEnv(VecEnv):
         if actions.shape[-1] != self.num_actions:
             raise ValueError(f"{actions.shape[-1]} actions given; this environment takes {self.num_actions}")
         self.actions.copy_(actions[:, : robot.NU])
-        self._clock_action[:, : self.num_actions - robot.NU].copy_(actions[:, robot.NU :])
+        if self.num_actions > robot.NU:
+            self._clock_action[:, : self.num_actions - robot.NU].copy_(actions[:, robot.NU :])
         self._step_runner()
         dones = torch.maximum(self.terminated, self.time_outs)
         extras = {"time_outs": self.time_outs.clone(), "log": self._step_log(dones)}

@@ -354,6 +354,7 @@ class CassieRunner(OnPolicyRunner):
         saved = self.alg.save()
         # The number of completed iterations, so that a resumed run continues with the next one.
         saved["iter"] = self.current_learning_iteration + 1
+        latest = self.logger.history[-1] if self.logger.history else None
         saved["infos"] = {
             **(infos or {}),
             "interface": interface_signature(self.ppo_cfg, self.env.num_actions),
@@ -361,14 +362,11 @@ class CassieRunner(OnPolicyRunner):
             "ppo_cfg": asdict(self.ppo_cfg),
             "command_length_max": self.curriculum.length,
             "wall_clock_s": self.logger.wall_clock(),
-            "samples": (self.current_learning_iteration + 1) * self.logger_samples_per_iteration(),
-            "latest_metrics": self.logger.history[-1] if self.logger.history else None,
+            "samples": latest["samples"] if latest else 0,
+            "latest_metrics": latest,
         }
         atomic_write_bytes(path, lambda tmp: torch.save(saved, tmp))
         self.logger.save_model(path, self.current_learning_iteration)
-
-    def logger_samples_per_iteration(self) -> int:
-        return self.cfg["num_steps_per_env"] * self.env.num_envs * self.gpu_world_size
 
     def load_checkpoint(self, path: str) -> dict:
         data = read_checkpoint(path)

@@ -230,22 +230,26 @@ def add_terrain_tiles(spec: mujoco.MjSpec, tiles: int, size: float, keep_clear: 
             x, y = (i - 0.5 * (tiles - 1)) * size, (j - 0.5 * (tiles - 1)) * size
             if np.hypot(x, y) < keep_clear:
                 continue
-            g = spec.worldbody.add_geom(
-                name=f"tile_{count}",
-                type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=[half, half, TERRAIN_TILE_HALF_HEIGHT],
-                pos=[x, y, -TERRAIN_TILE_HALF_HEIGHT],
-            )
-            g.condim = 3
-            g.conaffinity = _FLOOR_CONAFFINITY
-            g.friction = [tables.FLOOR_FRICTION, 0.005, 0.0001]
-            g.rgba = [0.45, 0.5, 0.55, 1.0]
+            _add_ground_box(spec, f"tile_{count}", x, y, half, half, [0.45, 0.5, 0.55, 1.0])
             count += 1
     return count
 
 
+def _add_ground_box(spec: mujoco.MjSpec, name: str, x: float, y: float, hx: float, hy: float, rgba) -> None:
+    """A static box of the world body with its top at the floor, colliding like the floor."""
+    g = spec.worldbody.add_geom(
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[hx, hy, TERRAIN_TILE_HALF_HEIGHT],
+        pos=[x, y, -TERRAIN_TILE_HALF_HEIGHT],
+    )
+    g.condim = 3
+    g.conaffinity = _FLOOR_CONAFFINITY
+    g.friction = [tables.FLOOR_FRICTION, 0.005, 0.0001]
+    g.rgba = rgba
 
-STONE_HALF_HEIGHT = 0.1
+
+STONE_HALF_HEIGHT = TERRAIN_TILE_HALF_HEIGHT
 
 
 def add_stepping_stones(spec: mujoco.MjSpec, boxes, pit_depth: float) -> int:
@@ -262,16 +266,7 @@ def add_stepping_stones(spec: mujoco.MjSpec, boxes, pit_depth: float) -> int:
     floor.pos = [0.0, 0.0, -float(pit_depth)]
     count = 0
     for x, y, hx, hy in np.asarray(boxes, dtype=float).reshape(-1, 4):
-        g = spec.worldbody.add_geom(
-            name=f"stone_{count}",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[hx, hy, STONE_HALF_HEIGHT],
-            pos=[x, y, -STONE_HALF_HEIGHT],
-        )
-        g.condim = 3
-        g.conaffinity = _FLOOR_CONAFFINITY
-        g.friction = [tables.FLOOR_FRICTION, 0.005, 0.0001]
-        g.rgba = [0.55, 0.5, 0.45, 1.0]
+        _add_ground_box(spec, f"stone_{count}", x, y, hx, hy, [0.55, 0.5, 0.45, 1.0])
         count += 1
     return count
 

@@ -162,6 +162,7 @@ class CassieSim:
         self._torque_limit = wp.array(robot.MOTOR_TORQUE_LIMIT, dtype=float)
         self._no_load_speed = wp.array(robot.MOTOR_NO_LOAD_SPEED, dtype=float)
         self._foot_body = wp.array(self.foot_bodies, dtype=int)
+        self._derived_rows = self._derived_row_views()
 
     # ------------------------------------------------------------------ accessors
     @property
@@ -288,24 +289,22 @@ class CassieSim:
             wp.launch(kernels.clear_masked_rows, dim=rows.shape, inputs=[self.world_mask], outputs=[rows])
         # A diverged world leaves non-finite values in MuJoCo Warp's derived quantities, and the
         # next step reads some of them before renewing them: the reset world would diverge again.
-        for rows in self._derived_rows():
+        for rows in self._derived_rows:
             wp.launch(kernels.zero_nonfinite_masked_rows, dim=rows.shape, inputs=[self.world_mask], outputs=[rows])
         self._foot_kinematics()
 
-    def _derived_rows(self) -> list[wp.array]:
+    def _derived_row_views(self) -> list[wp.array]:
         """Float views, one row per world, of every per-world float array of MuJoCo Warp's data."""
-        if getattr(self, "_derived_row_views", None) is None:
-            d, n, views = self.solver.mjw_data, self.num_worlds, []
-            for name in sorted(vars(d)):
-                a = getattr(d, name)
-                if not isinstance(a, wp.array) or a.ndim < 2 or a.shape[0] != n or not a.is_contiguous:
-                    continue
-                if getattr(a.dtype, "_wp_scalar_type_", a.dtype) is not wp.float32:
-                    continue
-                floats = a.size * wp.types.type_size(a.dtype) // n
-                views.append(wp.array(ptr=a.ptr, dtype=wp.float32, shape=(n, floats), device=a.device, copy=False))
-            self._derived_row_views = views
-        return self._derived_row_views
+        d, n, views = self.solver.mjw_data, self.num_worlds, []
+        for name in sorted(vars(d)):
+            a = getattr(d, name)
+            if not isinstance(a, wp.array) or a.ndim < 2 or a.shape[0] != n or not a.is_contiguous:
+                continue
+            if getattr(a.dtype, "_wp_scalar_type_", a.dtype) is not wp.float32:
+                continue
+            floats = a.size * wp.types.type_size(a.dtype) // n
+            views.append(wp.array(ptr=a.ptr, dtype=wp.float32, shape=(n, floats), device=a.device, copy=False))
+        return views
 
     def perturb_velocity(self, dqvel: np.ndarray) -> None:
         """Add ``dqvel`` (N, 32) to every world's qvel, e.g. a push: dv = impulse / mass on the
