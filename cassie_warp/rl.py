@@ -15,10 +15,11 @@ from pathlib import Path
 
 import onnx
 import torch
+from rsl_rl.models import RNNModel
 from rsl_rl.runners import OnPolicyRunner
-from rsl_rl.utils.logger import Logger
 
-from cassie_warp import robot
+from cassie_warp import robot, run_settings
+from cassie_warp.learner import ProgressLogger, SyncFreeRNNModel
 from cassie_warp.kernels.observations import NUM_CRITIC_OBS, NUM_POLICY_OBS
 
 
@@ -54,6 +55,9 @@ class PPOCfg:
     """Initial standard deviation of the Gaussian policy (in action units)."""
     save_interval: int = 50
     """Write a checkpoint every this many iterations (and at the end)."""
+    sync_free_collection: bool = True
+    """Collect without waiting on the GPU each step (masked recurrent resets, episode records kept
+    on the device); the same numbers as rsl-rl's own bookkeeping, which False selects."""
 
     def validate(self) -> None:
         for name in ("num_steps_per_env", "num_learning_epochs", "num_mini_batches", "rnn_hidden_dim", "rnn_num_layers", "save_interval"):
@@ -119,7 +123,7 @@ class CommandCurriculum:
 
 def _model_cfg(cfg: PPOCfg, stochastic: bool) -> dict:
     model = {
-        "class_name": "RNNModel",
+        "class_name": SyncFreeRNNModel if cfg.sync_free_collection else RNNModel,
         "rnn_type": "lstm",
         "rnn_hidden_dim": cfg.rnn_hidden_dim,
         "rnn_num_layers": cfg.rnn_num_layers,
@@ -233,74 +237,6 @@ def atomic_write_json(path: str | os.PathLike, obj) -> None:
     atomic_write_bytes(path, lambda tmp: Path(tmp).write_text(json.dumps(obj, indent=2, default=str)))
 
 
-class ProgressLogger(Logger):
-    """rsl-rl's logger (TensorBoard and all), printing one line per iteration and writing metrics.jsonl."""
-
-    def __init__(self, *args, env, curriculum: CommandCurriculum, verbose: bool = False, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.env = env
-        self.curriculum = curriculum
-        self.verbose = verbose
-        self.start_time = time.time()
-        # Training time of the earlier pieces of a resumed run.
-        self.wall_clock_offset = 0.0
-        self.history: list[dict] = []
-
-    def wall_clock(self) -> float:
-        return self.wall_clock_offset + time.time() - self.start_time
-
-    def init_logging_writer(self) -> None:
-        # rsl-rl announces where it stores the code state; only --verbose shows that.
-        with contextlib.redirect_stdout(io.StringIO()) if not self.verbose else contextlib.nullcontext():
-            super().init_logging_writer()
-
-    def log(self, it, start_it, total_it, collect_time, learn_time, **kwargs):
-        buffer = io.StringIO()
-        with contextlib.redirect_stdout(buffer) if not self.verbose else contextlib.nullcontext():
-            super().log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time, learn_time=learn_time, **kwargs)
-        stats = self.env.read_stats(reduce_ranks=self.gpu_world_size > 1)
-        self.curriculum.update(stats)
-        rewards = list(self.rewbuffer)
-        lengths = list(self.lenbuffer)
-        done = it + 1 - start_it
-        samples = self.cfg["num_steps_per_env"] * self.num_envs * self.gpu_world_size
-        row = {
-            "iteration": it + 1,
-            "samples": (it + 1) * samples,
-            "wall_clock_s": self.wall_clock(),
-            "steps_per_s": samples / max(collect_time + learn_time, 1e-9),
-            "collect_s": collect_time,
-            "learn_s": learn_time,
-            "mean_reward": sum(rewards) / len(rewards) if rewards else math.nan,
-            "mean_episode_length": sum(lengths) / len(lengths) if lengths else math.nan,
-            "step_error_m": stats["step_error_mean"],
-            "near_cap_step_error_m": stats["near_cap_step_error_mean"],
-            "fall_rate": stats["fall_rate"],
-            "unstable_resets": stats["unstable_resets"],
-            "action_std": float(kwargs["action_std"].detach().mean()),
-            "command_length_max": self.curriculum.length,
-        }
-        self.history.append(row)
-        eta = self.tot_time / done * (total_it - start_it - done)
-        if not self.disable_logs:
-            print(
-                f"it {it + 1:5d}/{total_it}  {row['steps_per_s']:9.0f} steps/s  ETA {eta / 60:5.1f} min  "
-                f"reward {row['mean_reward']:7.2f}  ep.len {row['mean_episode_length']:6.1f}  "
-                f"step err {row['step_error_m']:.3f} m  falls {row['fall_rate']:.3f}  std {row['action_std']:.2f}  "
-                f"L<={self.curriculum.length:.2f}  unstable {row['unstable_resets']}",
-                flush=True,
-            )
-            if self.writer is not None:
-                self.writer.add_scalar("Metrics/step_error_exact_m", row["step_error_m"], it)
-                self.writer.add_scalar("Metrics/fall_rate_exact", row["fall_rate"], it)
-                self.writer.add_scalar("Metrics/command_length_max", row["command_length_max"], it)
-                self.writer.add_scalar("Metrics/near_cap_step_error_m", row["near_cap_step_error_m"], it)
-                self.writer.add_scalar("Metrics/unstable_resets", row["unstable_resets"], it)
-            if self.log_dir is not None:
-                with open(os.path.join(self.log_dir, "metrics.jsonl"), "a") as f:
-                    f.write(json.dumps(row) + "\n")
-
-
 class CassieRunner(OnPolicyRunner):
     """OnPolicyRunner with atomic checkpoints that record the interface and resume exactly."""
 
@@ -330,8 +266,10 @@ class CassieRunner(OnPolicyRunner):
             env=env,
             curriculum=self.curriculum,
             verbose=verbose,
+            sync_free=ppo_cfg.sync_free_collection,
         )
         self.logger.git_status_repos = old.git_status_repos
+        self.run_settings = run_settings.record(env.num_envs, env.cfg, ppo_cfg, self.curriculum.cfg)
 
     def _configure_multi_gpu(self) -> None:
         """rsl-rl's multi-GPU set-up (torchrun's RANK/LOCAL_RANK/WORLD_SIZE), with gloo on CPU."""
@@ -362,7 +300,8 @@ class CassieRunner(OnPolicyRunner):
             "ppo_cfg": asdict(self.ppo_cfg),
             "command_length_max": self.curriculum.length,
             "wall_clock_s": self.logger.wall_clock(),
-            "samples": latest["samples"] if latest else 0,
+            "samples": self.logger.samples(),
+            "run_settings": self.run_settings,
             "latest_metrics": latest,
         }
         atomic_write_bytes(path, lambda tmp: torch.save(saved, tmp))
@@ -377,6 +316,7 @@ class CassieRunner(OnPolicyRunner):
         if counter is not None:
             self.env.buf.step_counter.assign([counter])
         self.logger.wall_clock_offset = float(data["infos"].get("wall_clock_s", 0.0))
+        self.logger.samples_offset = int(data["infos"].get("samples", 0))
         length = data["infos"].get("command_length_max")
         # Without a curriculum every length is trained, whatever cap the checkpoint's run had reached.
         if length is not None and self.curriculum.cfg.enabled:

@@ -23,7 +23,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from cassie_warp import cli  # noqa: E402
+from cassie_warp import cli, run_settings  # noqa: E402
 from cassie_warp.config import EnvCfg, footstep_env_cfg  # noqa: E402
 from cassie_warp.rl import CheckpointError, CurriculumCfg, PPOCfg, atomic_write_json, newest_checkpoint  # noqa: E402
 
@@ -35,7 +35,8 @@ class TrainArgs:
     thread pool, CPU only). Default: newton on CUDA, mujoco on the CPU, where it is ~10x faster.
     Configuration, rewards, randomization and checkpoints are the same on both."""
     num_envs: int | None = None
-    """Parallel worlds (default: 4096 on CUDA, 64 with mujoco, 8 with newton on the CPU)."""
+    """Parallel worlds per process (default: a resumed run's own; else 4096 on CUDA, 64 with
+    mujoco, 8 with newton on the CPU). The one option that sets the world count."""
     device: str | None = None
     """cuda:0 or cpu (default: cuda:0 when a GPU is present; mujoco: cpu)."""
     threads: int = 0
@@ -49,8 +50,10 @@ class TrainArgs:
     seed: int = 0
     """Seed of the environment and of torch."""
     resume: Path | None = None
-    """Checkpoint to continue from (optimizer, iteration counter and normaliser included), or
-    ``auto``: the newest ``model_<it>.pt`` in ``--run-dir`` (a fresh start when it holds none)."""
+    """Checkpoint to continue from (optimizer, iteration counter, normaliser, sample count), or
+    ``auto``: the newest ``model_<it>.pt`` in ``--run-dir`` (a fresh start when it holds none).
+    The run keeps the checkpoint's settings (worlds, env, ppo, curriculum); options given on the
+    command line change them, and the run says what changed."""
     run_dir: Path | None = None
     """Where checkpoints, TensorBoard logs, metrics.jsonl and config.json go (default: runs/<time>)."""
     verbose: bool = False
@@ -102,10 +105,73 @@ def resolve_backend(args: TrainArgs, cuda_available: bool, rank: int) -> None:
         )
 
 
+def resolve_resume(args: TrainArgs) -> None:
+    """``--resume auto`` becomes the newest checkpoint of ``--run-dir``, or None (a fresh start)."""
+    if args.resume is None or str(args.resume) != "auto":
+        return
+    if args.run_dir is None:
+        raise SystemExit("--resume auto needs --run-dir (the run to continue)")
+    args.resume = newest_checkpoint(Path(args.run_dir))
+    print(f"--resume auto: {args.resume or 'no checkpoint in ' + str(args.run_dir) + ', starting fresh'}")
+
+
+def saved_settings(checkpoint: Path) -> dict | None:
+    """The run settings recorded with a checkpoint (None for a file that records none)."""
+    from cassie_warp.rl import read_checkpoint
+
+    if not Path(checkpoint).is_file():
+        raise SystemExit(f"--resume: checkpoint not found: {checkpoint}")
+    with cli.checked("--resume"):
+        return run_settings.saved(read_checkpoint(checkpoint), checkpoint)
+
+
+# Set by other options: one option for each setting.
+_REFUSED = {"--env.num-envs": "--num-envs", "--env.num_envs": "--num-envs", "--env.seed": "--seed"}
+
+
+def parse_args(argv: list[str] | None = None) -> TrainArgs:
+    """The command line. With ``--resume``, the checkpoint's run settings are the defaults, so that
+    only the options given change them."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    for arg in argv:
+        name = arg.split("=", 1)[0]
+        if name in _REFUSED:
+            raise SystemExit(f"{name} is not an option: the world count and seed are set with {_REFUSED[name]}")
+    args = cli.parse(TrainArgs, args=argv)
+    resolve_resume(args)
+    settings = saved_settings(args.resume) if args.resume is not None else None
+    if settings is None:
+        return args
+    default = TrainArgs(
+        num_envs=settings.get("num_envs"),
+        env=run_settings.dataclass_from_dict(EnvCfg, settings["env"], "env."),
+        ppo=run_settings.dataclass_from_dict(PPOCfg, settings["ppo"], "ppo."),
+        curriculum=run_settings.dataclass_from_dict(CurriculumCfg, settings["curriculum"], "curriculum."),
+    )
+    resumed = cli.parse(TrainArgs, default=default, args=argv)
+    resumed.resume = args.resume
+    return resumed
+
+
+def report_resumed_settings(args: TrainArgs) -> None:
+    """Say which of the checkpoint's run settings this run changes."""
+    settings = saved_settings(args.resume)
+    if settings is None:
+        print(f"{args.resume} records no run settings: the command line's are used")
+        return
+    now = run_settings.record(args.num_envs, args.env, args.ppo, args.curriculum)
+    changed = run_settings.changes(settings, now)
+    if changed:
+        print("changed from the checkpoint's run settings: " + "; ".join(changed))
+    else:
+        print("the checkpoint's run settings are kept")
+
+
 def resolve_defaults(args: TrainArgs) -> TrainArgs:
     import torch
 
     rank, local_rank, world_size = distributed_rank()
+    resolve_resume(args)
     resolve_backend(args, torch.cuda.is_available(), rank)
     if args.device is None:
         args.device = f"cuda:{local_rank}" if args.backend == "newton" and torch.cuda.is_available() else "cpu"
@@ -113,6 +179,9 @@ def resolve_defaults(args: TrainArgs) -> TrainArgs:
     if not cuda and args.threads == 0:
         # Processes of a multi-process CPU run share the cores.
         args.threads = max(1, available_cores() // world_size)
+    if args.num_envs is None and args.resume is not None:
+        settings = saved_settings(args.resume)
+        args.num_envs = settings.get("num_envs") if settings else None
     if args.num_envs is None:
         args.num_envs = 4096 if cuda else 64 if args.backend == "mujoco" else 8
     if args.max_iterations is None:
@@ -127,11 +196,6 @@ def resolve_defaults(args: TrainArgs) -> TrainArgs:
     args.env.num_envs = args.num_envs
     # Each process of a multi-GPU run simulates its own worlds, with its own random streams.
     args.env.seed = args.seed + rank
-    if args.resume is not None and str(args.resume) == "auto":
-        if args.run_dir is None:
-            raise SystemExit("--resume auto needs --run-dir (the run to continue)")
-        args.resume = newest_checkpoint(Path(args.run_dir))
-        print(f"--resume auto: {args.resume or 'no checkpoint in ' + str(args.run_dir) + ', starting fresh'}")
     if args.run_dir is None:
         args.run_dir = REPO / "runs" / time.strftime("%Y%m%d-%H%M%S")
     return args
@@ -179,7 +243,8 @@ def main(args: TrainArgs) -> Path:
         except CheckpointError as exc:
             raise SystemExit(str(exc)) from None
         start_iteration = runner.current_learning_iteration
-        print(f"resumed from {args.resume} at iteration {start_iteration}")
+        print(f"resumed from {args.resume} at iteration {start_iteration}, {runner.logger.samples():,} samples")
+        report_resumed_settings(args)
 
     config = {
         "git_commit": _git_commit(),
@@ -196,6 +261,7 @@ def main(args: TrainArgs) -> Path:
 
     t0 = time.time()
     target = start_iteration + args.max_iterations
+    runner.logger.target_iteration = target
     chunk = args.ppo.save_interval
     first = True
     while runner.current_learning_iteration < target:
@@ -215,7 +281,8 @@ def main(args: TrainArgs) -> Path:
         paths = runner.export(run_dir / "exported")
     summary = {
         "iterations": runner.current_learning_iteration,
-        "samples": runner.current_learning_iteration * args.ppo.num_steps_per_env * args.num_envs * world_size,
+        "samples": runner.logger.samples(),
+        "samples_this_invocation": runner.logger.tot_timesteps,
         "wall_clock_s_this_invocation": time.time() - t0,
         "checkpoint": str(checkpoint),
         "exported": {k: str(v) for k, v in paths.items()},
@@ -226,4 +293,4 @@ def main(args: TrainArgs) -> Path:
 
 
 if __name__ == "__main__":
-    cli.run(lambda: main(cli.parse(TrainArgs)))
+    cli.run(lambda: main(parse_args()))

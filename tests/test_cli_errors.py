@@ -72,7 +72,7 @@ def tyro_main(module, cls, argv: list[str], **kw):
 )
 def test_train(capsys, files, tmp_path, argv, expected):
     argv = [a.format(**files) for a in argv] + ["--device", "cpu", "--run-dir", str(tmp_path / "run")]
-    refused(capsys, tyro_main(train, train.TrainArgs, argv), expected)
+    refused(capsys, lambda: train.main(train.parse_args(argv)), expected)
     assert not (tmp_path / "run").exists()
 
 

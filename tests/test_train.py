@@ -174,3 +174,39 @@ def test_without_a_curriculum_a_resumed_run_trains_every_length(tmp_path):
     assert read_checkpoint(capped)["infos"]["command_length_max"] == pytest.approx(0.3)
     free = train.main(tiny_args(tmp_path / "free", resume=capped))
     assert read_checkpoint(free)["infos"]["command_length_max"] == pytest.approx(0.8)
+
+
+def test_a_resume_at_another_world_count_counts_the_samples_collected(trained, tmp_path):
+    """2 iterations at 2 worlds, then 2 at 4: 2*4*2 + 2*4*4 samples, not iterations x today's worlds."""
+    _, checkpoint = trained
+    assert read_checkpoint(checkpoint)["infos"]["samples"] == 16
+    args = tiny_args(tmp_path, resume=checkpoint)
+    args.num_envs = 4
+    new = train.main(args)
+    assert read_checkpoint(new)["infos"]["samples"] == 16 + 32
+    rows = [json.loads(line) for line in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    assert [r["samples"] for r in rows] == [32, 48]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["samples"] == 48 and summary["samples_this_invocation"] == 32
+    assert read_checkpoint(new)["infos"]["run_settings"]["num_envs"] == 4
+
+
+def test_a_resumed_run_keeps_its_settings_unless_told(trained, tmp_path, capsys):
+    _, checkpoint = trained
+    base = ["--resume", str(checkpoint), "--run-dir", str(tmp_path), "--device", "cpu", "--max-iterations", "1"]
+    kept = train.parse_args(base)
+    assert kept.num_envs == 2 and kept.ppo.num_steps_per_env == 4 and kept.ppo.num_mini_batches == 2
+    assert kept.ppo.save_interval == 1 and kept.resume == checkpoint
+    changed = train.parse_args([*base, "--num-envs", "4", "--ppo.learning-rate", "1e-4"])
+    assert changed.num_envs == 4 and changed.ppo.learning_rate == 1e-4 and changed.ppo.num_steps_per_env == 4
+    capsys.readouterr()
+    train.main(changed)
+    out = capsys.readouterr().out
+    assert "num_envs: 2 -> 4" in out and "ppo.learning_rate: 0.0005 -> 0.0001" in out
+    assert "num_steps_per_env" not in out
+
+
+@pytest.mark.parametrize("flag, instead", [("--env.num-envs", "--num-envs"), ("--env.seed", "--seed")])
+def test_one_option_per_setting(flag, instead):
+    with pytest.raises(SystemExit, match=instead):
+        train.parse_args([flag, "3"])

@@ -36,10 +36,15 @@ def snapshot(run_dir: Path, name: str, dest_root: Path = REPO / "assets" / "poli
     dest = dest_root / name
     shown = dest.relative_to(REPO) if dest.is_relative_to(REPO) else dest
     atomic_write_bytes(dest / "model.pt", lambda tmp: shutil.copyfile(checkpoint, tmp))
+    settings = infos.get("run_settings") or {}
+    env = settings.get("env") or config.get("env") or {}
     progress = {
         "name": name,
         "iteration": int(data["iter"]),
         "samples": infos.get("samples"),
+        "num_envs": settings.get("num_envs", env.get("num_envs")),
+        "physics_dt": (env.get("sim") or {}).get("physics_dt"),
+        "torque_delay_s": (env.get("randomization") or {}).get("torque_delay"),
         "wall_clock_s": infos.get("wall_clock_s"),
         "command_length_max": infos.get("command_length_max"),
         "latest_metrics": infos.get("latest_metrics"),
@@ -48,8 +53,8 @@ def snapshot(run_dir: Path, name: str, dest_root: Path = REPO / "assets" / "poli
         "git_commit": config.get("git_commit"),
         "train_args": config.get("args"),
         "source_checkpoint": checkpoint.name,
-        "continue_with": f"python tasks/train.py --resume {shown}/model.pt --run-dir {run_dir} "
-        "(plus the run's options in train_args)",
+        # The checkpoint carries the run's settings: resuming it needs no other option.
+        "continue_with": f"python tasks/train.py --resume {shown}/model.pt --run-dir runs/{name}",
     }
     atomic_write_json(dest / "progress.json", progress)
     return dest
