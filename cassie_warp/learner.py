@@ -146,10 +146,15 @@ class ProgressLogger(Logger):
         self.iterations_timed += 1
         eta = self.tot_time / self.iterations_timed * max(target - it - 1, 0)
         if not self.disable_logs:
+            if rewards:
+                episodes = f"reward {row['mean_reward']:7.2f}  ep.len {row['mean_episode_length']:6.1f}  "
+            else:
+                episodes = "no finished episode yet  "
+            falls = f"{row['fall_rate']:.3f}" if math.isfinite(row["fall_rate"]) else "-"
+            error = f"{row['step_error_m']:.3f} m" if math.isfinite(row["step_error_m"]) else "- (no touchdown)"
             print(
-                f"it {it + 1:5d}/{target}  {row['steps_per_s']:9.0f} steps/s  ETA {eta / 60:5.1f} min  "
-                f"reward {row['mean_reward']:7.2f}  ep.len {row['mean_episode_length']:6.1f}  "
-                f"step err {row['step_error_m']:.3f} m  falls {row['fall_rate']:.3f}  std {row['action_std']:.2f}  "
+                f"it {it + 1:5d}/{target}  {row['steps_per_s']:9.0f} steps/s  ETA {eta / 60:5.1f} min  {episodes}"
+                f"step err {error}  falls {falls}  std {row['action_std']:.2f}  "
                 f"L<={self.curriculum.length:.2f}  unstable {row['unstable_resets']}",
                 flush=True,
             )
@@ -160,5 +165,7 @@ class ProgressLogger(Logger):
                 self.writer.add_scalar("Metrics/near_cap_step_error_m", row["near_cap_step_error_m"], it)
                 self.writer.add_scalar("Metrics/unstable_resets", row["unstable_resets"], it)
             if self.log_dir is not None:
+                # JSON has no NaN: a quantity without evidence this iteration is null.
+                clean = {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in row.items()}
                 with open(os.path.join(self.log_dir, "metrics.jsonl"), "a") as f:
-                    f.write(json.dumps(row) + "\n")
+                    f.write(json.dumps(clean, allow_nan=False) + "\n")

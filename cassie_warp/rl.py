@@ -233,8 +233,20 @@ def atomic_write_bytes(path: str | os.PathLike, write) -> None:
             os.remove(tmp)
 
 
+def json_safe(obj):
+    """``obj`` with every non-finite float as None: JSON has no NaN, and null says "no value"."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
 def atomic_write_json(path: str | os.PathLike, obj) -> None:
-    atomic_write_bytes(path, lambda tmp: Path(tmp).write_text(json.dumps(obj, indent=2, default=str)))
+    text = json.dumps(json_safe(obj), indent=2, default=str, allow_nan=False)
+    atomic_write_bytes(path, lambda tmp: Path(tmp).write_text(text))
 
 
 class CassieRunner(OnPolicyRunner):

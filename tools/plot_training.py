@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 
@@ -20,6 +21,10 @@ def read_metrics(run: Path) -> list[dict]:
     # A run resumed from an older checkpoint logs its iterations again: the newest row counts.
     latest = {r["iteration"]: r for r in rows}
     return [latest[k] for k in sorted(latest)]
+
+
+def _num(value, then=lambda v: v) -> float:
+    return math.nan if value is None else then(value)
 
 
 def main(argv=None) -> Path:
@@ -49,7 +54,8 @@ def main(argv=None) -> Path:
     fig, axes = plt.subplots(2, len(panels), figsize=(4 * len(panels), 6.5), squeeze=False)
     for rows, label in zip(data, labels):
         for col, (key, title) in enumerate(panels):
-            ys = [1.0 - r["fall_rate"] if key == "survival" else r[key] for r in rows]
+            # null: no evidence that iteration (no finished episode, no touchdown).
+            ys = [_num(r["fall_rate"], lambda f: 1.0 - f) if key == "survival" else _num(r[key]) for r in rows]
             for row, xkey, xlabel in ((0, "samples", "samples"), (1, "wall_clock_s", "training wall-clock [min]")):
                 xs = [r[xkey] / (60.0 if xkey == "wall_clock_s" else 1.0) for r in rows]
                 ax = axes[row][col]
