@@ -58,7 +58,10 @@ class EvalArgs:
     out: Path | None = None
     """Output folder (default: results/<policy file name without its suffix>)."""
     device: str | None = None
-    """cuda:0 or cpu (default: cuda:0 when a GPU is present)."""
+    """cuda:0 or cpu (default: cuda:0 when a GPU is present; cpu with --backend mujoco)."""
+    backend: Literal["newton", "mujoco"] | None = None
+    """Simulator: newton (Newton's MuJoCo Warp, on --device) or mujoco (C MuJoCo on every CPU core,
+    about ten times faster than Newton on Warp's CPU). Default: newton on a GPU, mujoco without one."""
     all: bool = False
     """Run every experiment."""
     experiments: tuple[Experiment, ...] = ()
@@ -104,7 +107,16 @@ def main(args: EvalArgs) -> Path:
         raise SystemExit("nothing to run: pass --all or --experiments NAME [NAME ...]")
     if args.sync_every < 1:
         raise SystemExit(f"--sync-every must be at least 1, got {args.sync_every}")
-    device = args.device or ("cuda:0" if torch.cuda.is_available() else "cpu")
+    backend = args.backend or ("newton" if (args.device or "").startswith("cuda") or (args.device is None and torch.cuda.is_available()) else "mujoco")
+    if backend == "mujoco" and (args.device or "cpu") != "cpu":
+        raise SystemExit(f"--backend mujoco runs on the CPU: drop --device {args.device}, or use --backend newton")
+    device = args.device or ("cuda:0" if backend == "newton" and torch.cuda.is_available() else "cpu")
+    if backend == "mujoco" and "terrain" in names:
+        # The C MuJoCo backend has a flat floor only.
+        if not args.all:
+            raise SystemExit("the terrain experiment needs --backend newton (C MuJoCo here has a flat floor only)")
+        names.remove("terrain")
+        print("--all on C MuJoCo: terrain left out (it needs --backend newton)")
     cli.check_device(device)
 
     from cassie_warp.evaluation.context import Context
@@ -113,6 +125,7 @@ def main(args: EvalArgs) -> Path:
     torch.manual_seed(args.seed)
     settings = EvalSettings(
         device=device,
+        backend=backend,
         seed=args.seed,
         reference_physics=args.reference_physics,
         obs_noise=args.obs_noise,
@@ -132,7 +145,8 @@ def main(args: EvalArgs) -> Path:
     t_all = time.perf_counter()
     gpu = torch.cuda.get_device_name(torch.device(device)) if device.startswith("cuda") else "CPU"
     physics = "reference (2 kHz)" if args.reference_physics else "training"
-    print(f"policy {args.policy} on {device} ({gpu}), {physics} physics; writing {out}", flush=True)
+    simulator = "C MuJoCo" if backend == "mujoco" else "Newton"
+    print(f"policy {args.policy} on {device} ({gpu}, {simulator}), {physics} physics; writing {out}", flush=True)
     for name in names:
         t0 = time.perf_counter()
         RUNNERS[name](ctx, getattr(args, name))

@@ -129,3 +129,37 @@ def test_returned_observations_survive_the_next_step(env):
     kept = obs["policy"].clone()
     env.step(torch.zeros(3, 10))
     assert torch.equal(obs["policy"], kept)
+
+
+def test_the_observed_command_is_the_point_the_step_reward_scores():
+    """Policy observations 40:42 (L, theta of the latest command) describe, from the foot that just
+    landed and in the reference heading, the target that foot's next touchdown is scored against;
+    landing on it would earn the full step reward."""
+    from cassie_warp.config import REWARD_TERMS
+
+    env = small_env(2, **{"sim.test_stand": True})  # a welded pelvis: clock touchdowns, no falls
+    zeros = torch.zeros(2, env.num_actions)
+    cfg = env.cfg.rewards
+    checked = rewarded = 0
+    issued = {}  # (world, foot) -> the point its next touchdown is scored against
+    for _ in range(80):
+        obs, *_ = env.step(zeros)
+        td = env.buf.touchdown.numpy()
+        landed = env.buf.touchdown_pos.numpy()
+        for w, f in np.argwhere(td):
+            if (w, f) in issued:
+                error = np.linalg.norm(landed[w, f] - issued[w, f])
+                assert env.buf.step_error.numpy()[w, f] == pytest.approx(error, abs=1e-5)
+                checked += 1
+            length, theta = obs["policy"][w, 40:42].numpy()
+            heading = env.buf.heading.numpy()[w]
+            point = landed[w, f] + length * np.array([np.cos(heading + theta), np.sin(heading + theta)])
+            np.testing.assert_allclose(env.buf.target.numpy()[w, f], point, atol=1e-5)
+            issued[w, f] = point
+        if len(np.argwhere(td)) == 1:
+            # One touchdown this step: the step term is that foot's exp(-scale * error) alone.
+            w, f = np.argwhere(td)[0]
+            expected = cfg.step * np.exp(-cfg.step_error_scale * env.buf.step_error.numpy()[w, f])
+            assert env._terms[w, REWARD_TERMS.index("step")].item() == pytest.approx(expected, rel=1e-5)
+            rewarded += 1
+    assert checked >= 2 and rewarded >= 4

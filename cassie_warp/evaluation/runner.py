@@ -23,6 +23,8 @@ class EvalSettings:
     """What every experiment shares: where it runs, the physics, and what is randomized."""
 
     device: str = "cpu"
+    backend: str = "newton"
+    """Simulator: newton (on ``device``) or mujoco (C MuJoCo on the CPU's cores, ~10x faster there)."""
     seed: int = 0
     """Seed of the environment's random draws (initial joint noise and heading, sampled increments)."""
     reference_physics: bool = False
@@ -71,9 +73,10 @@ def make_env_cfg(settings: EvalSettings, num_envs: int, max_steps: int, **comman
 
 
 def make_env(settings: EvalSettings, num_envs: int, max_steps: int, **commands):
-    from cassie_warp.env import CassieFootstepEnv
+    from cassie_warp.sim2sim.envs import make_env as make_backend_env
 
-    return CassieFootstepEnv(make_env_cfg(settings, num_envs, max_steps, **commands), device=settings.device)
+    cfg = make_env_cfg(settings, num_envs, max_steps, **commands)
+    return make_backend_env(settings.backend, cfg, device=settings.device)
 
 
 _FIELDS = ("world", "foot", "step", "index", "command", "target", "position", "error", "heading", "gamma")
