@@ -117,6 +117,21 @@ def loading(path: str | Path, what: str = "file") -> Iterator[None]:
         raise SystemExit(text if str(path) in text else f"cannot use {what} {path}: {text}") from exc
 
 
+def policy_file(path: str | Path) -> Path:
+    """The policy a ``--policy`` names: the file itself, or for a run folder its newest training
+    checkpoint (``model_<it>.pt``), else its TorchScript export (``exported/policy.pt``)."""
+    path = Path(path)
+    if not path.is_dir():
+        return path
+    from cassie_warp.rl import newest_checkpoint
+
+    found = newest_checkpoint(path)
+    for candidate in (found, path / "exported" / "policy.pt", path / "policy.pt", path / "model.pt"):
+        if candidate is not None and candidate.is_file():
+            return candidate
+    fail(f"{path} is a folder without a policy (no model_<iteration>.pt, exported/policy.pt or model.pt)")
+
+
 def load_policy(path: str | Path, device: str = "cpu"):
     """``cassie_warp.policy.load_policy``, refusing a file that is missing, unreadable, or not a
     policy of this robot's 42 observations and 10 actions (11 or 12 with learned gamma; it is

@@ -96,6 +96,7 @@ class EvalArgs:
 def main(args: EvalArgs) -> Path:
     import torch
 
+    args.policy = cli.policy_file(args.policy)
     out = Path(args.out) if args.out is not None else REPO / "results" / Path(args.policy).stem
     if args.report_only:
         with cli.checked("--report-only"):

@@ -21,6 +21,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from cassie_warp import cli  # noqa: E402
 from cassie_warp.planning.evaluate import PlanEvalCfg
 from cassie_warp.planning.once import PlanOnceCfg
 from cassie_warp.td2td.state_model import StateTrainCfg
@@ -37,10 +38,27 @@ Command = (
 )
 
 
+def check(cmd) -> None:
+    """Missing or unusable files end in one line, before anything is built."""
+    if isinstance(cmd, PlanOnceCfg):
+        files = {"TD2TD data": cmd.data, "TD2TD error model": cmd.error_model, "TD2TD state model": cmd.state_model}
+    elif isinstance(cmd, PlanEvalCfg):
+        cmd.policy = cli.policy_file(cmd.policy)
+        files = {"policy": cmd.policy, "TD2TD error model": cmd.error_model, "TD2TD state model": cmd.state_model}
+    else:
+        files = {"TD2TD data": cmd.data}
+    for what, path in files.items():
+        if path is not None and not Path(path).exists():
+            cli.fail(f"{what} not found: {path} (tasks/td2td.py and tasks/plan.py train-state make them; docs/planning.md)")
+    if isinstance(cmd, PlanEvalCfg):
+        cli.load_policy(cmd.policy)
+
+
 def main(cmd) -> object:
     import warp as wp
 
     wp.config.log_level = wp.LOG_WARNING
+    check(cmd)
     if isinstance(cmd, StateTrainCfg):
         from cassie_warp.td2td.state_model import train_state_model
 
@@ -59,4 +77,4 @@ def main(cmd) -> object:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Command))
+    cli.run(lambda: main(tyro.cli(Command)))

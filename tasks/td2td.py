@@ -63,6 +63,7 @@ def check(cmd) -> None:
             active_cells(cmd)
         if cmd.device is not None:
             cli.check_device(cmd.device)
+        cmd.policy = cli.policy_file(cmd.policy)
         cli.load_policy(cmd.policy)
         return
     if isinstance(cmd, (EvalCfg, PackageCfg)):

@@ -183,3 +183,16 @@ def test_from_the_shell(files, tmp_path):
         assert proc.returncode == 2, stderr[-2000:]
         lines = [line for line in stderr.splitlines() if not line.startswith("Warp CUDA warning")]
         assert len(lines) == 1 and lines[0].startswith(f"{name}: error: ") and runs[name][1] in lines[0], lines
+
+
+def test_a_run_folder_names_its_newest_checkpoint(tiny_checkpoint, tmp_path):
+    assert cli.policy_file(tiny_checkpoint.parent) == tiny_checkpoint
+    assert cli.policy_file(tiny_checkpoint) == tiny_checkpoint
+    exported = tmp_path / "exported"
+    exported.mkdir()
+    (exported / "policy.pt").write_bytes(b"")
+    assert cli.policy_file(tmp_path) == exported / "policy.pt"
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(SystemExit, match="folder without a policy"):
+        cli.policy_file(empty)

@@ -90,6 +90,8 @@ def main(args: Args, on_step=None) -> Path:
     cmd = _pairs(args.commands, "commands")
     if seq is None and len(cmd) not in (1, args.worlds):
         raise SystemExit(f"--commands: give one (L, theta) pair or {args.worlds}, got {len(cmd)}")
+    if args.policy is not None:
+        args.policy = cli.policy_file(args.policy)
     policy = None if args.static or args.policy is None else cli.load_policy(args.policy, args.device)
     t0 = time.time()
     meta = {"policy": str(args.policy) if args.policy else "zero actions", "seed": args.seed}

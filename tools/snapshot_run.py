@@ -12,16 +12,17 @@ the command that continues the run.
 
 from __future__ import annotations
 
-import argparse
 import json
 import shutil
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from cassie_warp import cli  # noqa: E402
 from cassie_warp.rl import CheckpointError, atomic_write_bytes, atomic_write_json, newest_checkpoint, read_checkpoint  # noqa: E402
 
 
@@ -60,21 +61,25 @@ def snapshot(run_dir: Path, name: str, dest_root: Path = REPO / "assets" / "poli
     return dest
 
 
-def main(argv=None) -> Path:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--run-dir", type=Path, required=True)
-    parser.add_argument("--name", required=True, help="folder under assets/policies/wip/")
-    parser.add_argument("--dest-root", type=Path, default=REPO / "assets" / "policies" / "wip")
-    args = parser.parse_args(argv)
+@dataclass
+class Args:
+    run_dir: Path
+    """The training run (its newest model_<iteration>.pt and config.json)."""
+    name: str
+    """Folder under --dest-root that receives model.pt and progress.json."""
+    dest_root: Path = REPO / "assets" / "policies" / "wip"
+    """Where the snapshots of runs are kept."""
+    verbose: bool = False
+
+
+def main(args: Args) -> Path:
     if not args.run_dir.is_dir():
-        parser.exit(2, f"snapshot_run: --run-dir not found: {args.run_dir}\n")
-    try:
+        cli.fail(f"--run-dir not found: {args.run_dir}")
+    with cli.checked():
         dest = snapshot(args.run_dir, args.name, args.dest_root)
-    except CheckpointError as exc:
-        parser.exit(2, f"snapshot_run: {exc}\n")
     print(f"kept {dest / 'model.pt'}")
     return dest
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(lambda: main(cli.parse(Args)))
