@@ -203,8 +203,10 @@ class RandomizationCfg:
     pelvis_com_offset: tuple[float, float] = (-0.02, 0.02)
     """Offset [m] added to each coordinate of the pelvis's centre of mass."""
     torque_delay: tuple[float, float] = (0.002, 0.004)
-    """Range of the torque delay [s] (the real robot: 6 steps of its 2 kHz controller, 3 ms);
-    rounded to whole physics steps. Without randomization the delay is the range's middle."""
+    """Range of the torque delay [s] (the real robot: 6 steps of its 2 kHz controller, 3 ms).
+    Each reset draws a world's delay uniformly from it, continuously: a delay that is not a whole
+    number of physics steps is applied as a fractional one, so every timestep draws the same
+    delays. Without randomization the delay is the range's middle."""
     init_yaw: tuple[float, float] = (-math.pi, math.pi)
     """Range of the initial heading [rad] (commands and the observed orientation are heading-relative)."""
     init_joint_noise: float = 0.05
@@ -277,11 +279,11 @@ class EnvCfg:
         self.sim.validate()
         for part in (self.clock, self.commands, self.rewards, self.observations, self.randomization, self.termination):
             part.validate()
-        longest = round(self.randomization.torque_delay[1] / self.sim.physics_dt)
+        longest = self.sim.delay_line_steps(self.randomization.torque_delay[1])
         if longest > self.sim.torque_delay_max:
             raise ValueError(
-                f"randomization.torque_delay {self.randomization.torque_delay} s is {longest} physics steps, "
-                f"more than sim.torque_delay_max {self.sim.torque_delay_max}"
+                f"randomization.torque_delay {self.randomization.torque_delay} s needs a delay line of "
+                f"{longest} physics steps, more than sim.torque_delay_max {self.sim.torque_delay_max}"
             )
 
 

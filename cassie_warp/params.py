@@ -54,10 +54,11 @@ def observation_params(cfg: EnvCfg, substeps: int) -> observations.ObsParams:
     return p
 
 
-def torque_delay_steps(cfg: EnvCfg) -> tuple[int, int, int]:
-    """(shortest, longest, nominal) torque delay in physics steps; nominal is the range's middle."""
+def torque_delay_steps(cfg: EnvCfg) -> tuple[float, float, float]:
+    """(shortest, longest, nominal) torque delay in fractional physics steps; nominal is the
+    range's middle. Seconds over the timestep, not rounded: the same delays at every timestep."""
     dt, (lo, hi) = cfg.sim.physics_dt, cfg.randomization.torque_delay
-    return int(round(lo / dt)), int(round(hi / dt)), int(round(0.5 * (lo + hi) / dt))
+    return lo / dt, hi / dt, 0.5 * (lo + hi) / dt
 
 
 def reset_params(cfg: EnvCfg, pelvis_body: int) -> events.ResetParams:

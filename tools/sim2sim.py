@@ -7,7 +7,7 @@ in place, and pushes. It prints and writes (JSON + Markdown) the side-by-side ta
 and exits 1 when a check fails (no falls in nominal tests, |step-error gap| <= 0.03 m by default).
 
     python tools/sim2sim.py --policy runs/x/exported/policy.pt --newton-device cuda:0 --out runs/sim2sim/x
-    python tools/sim2sim.py --policy p.pt --solver pgs --torque-delay 6 --torque-speed-limit    # stress
+    python tools/sim2sim.py --policy p.pt --solver pgs --torque-delay 0.003 --torque-speed-limit  # stress
     python tools/sim2sim.py --policy p.pt --sweep friction=0.4,0.7,1.0,1.3                       # gap growth
     python tools/sim2sim.py --policy p.pt --no-newton --tests sequence --video seq.mp4            # look at it
 """
@@ -40,9 +40,15 @@ SWEEPABLE = {
     "integrator": ("integrator", str),
     "friction": ("friction_scale", float),
     "added_mass": ("added_mass", float),
-    "torque_delay": ("torque_delay", int),
+    "torque_delay": ("torque_delay", float),
     "torque_speed_limit": ("torque_speed_limit", lambda s: s.lower() in ("1", "true", "on", "yes")),
 }
+
+
+def _nominal_delay(cfg) -> float:
+    """The torque delay [s] of a world of ``cfg`` without randomization (the suite's play mode)."""
+    lo, hi = cfg.randomization.torque_delay
+    return 0.5 * (lo + hi)
 
 
 def _commands(text: str) -> tuple[tuple[float, float], ...]:
@@ -107,7 +113,7 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--integrator", choices=("euler", "implicitfast", "implicit", "rk4"), default="euler")
     g.add_argument("--friction", type=float, default=1.0, help="factor on all sliding friction")
     g.add_argument("--added-mass", type=float, default=0.0, help="payload on the pelvis [kg]")
-    g.add_argument("--torque-delay", type=int, help="torque delay [physics steps] (default: the environment's, 3 ms)")
+    g.add_argument("--torque-delay", type=float, help="torque delay [s] (default: the environment's, 3 ms)")
     g.add_argument(
         "--torque-speed-limit", action="store_true", help="motor torque-speed limit (robot.MOTOR_NO_LOAD_SPEED)"
     )
@@ -187,7 +193,6 @@ def run(args, make_policy=None) -> int:
     import torch
 
     from cassie_warp.config import footstep_env_cfg
-    from cassie_warp.params import torque_delay_steps
     from cassie_warp.policy import file_sha256, load_policy
     from cassie_warp.sim2sim import render, report
     from cassie_warp.sim2sim.envs import make_env
@@ -290,12 +295,12 @@ def run(args, make_policy=None) -> int:
         newton_text = (
             f"SolverMuJoCo on {device}, {args.newton_physics} physics ({ns.physics_dt * 1e3:g} ms, {ns.integrator}, "
             f"{ns.solver} {ns.iterations}/{ns.ls_iterations} iterations, torque delay "
-            f"{torque_delay_steps(newton_cfg)[2]} steps, torque-speed limit {ns.torque_speed_limit})"
+            f"{_nominal_delay(newton_cfg) * 1e3:g} ms, torque-speed limit {ns.torque_speed_limit})"
         )
     mujoco_sim_cfg = options.sim_cfg(mujoco_cfg.sim)
     resolved = options.resolved(mujoco_sim_cfg)
     if resolved["torque_delay"] is None:
-        resolved["torque_delay"] = torque_delay_steps(replace(mujoco_cfg, sim=mujoco_sim_cfg))[2]
+        resolved["torque_delay"] = _nominal_delay(mujoco_cfg)
     result = {
         "policy": {"path": str(args.policy), "sha256": file_sha256(args.policy) if args.policy.is_file() else "-"},
         "settings": {

@@ -4,9 +4,12 @@ The timestep study (tools/timestep_study.py) checks accuracy on scripted motions
 training falls and flails, which is where a coarse timestep diverges. This runs the training
 environment (randomization and noise on) with "flailing" actions, uniform in the action clip and
 held for a few policy steps, or with a policy plus Gaussian action noise, and counts the worlds the
-environment had to reset as unstable (non-finite or implausible state), for each timestep.
+environment had to reset as unstable (non-finite or implausible state), and the falls, for each
+timestep. ``--torque-delay`` replaces the randomized delay range (equal bounds hold it fixed).
 
     python tools/stability_study.py --backend mujoco --worlds 256 --steps 300 --physics-dt 0.0025 0.00125 0.001
+    python tools/stability_study.py --policy assets/policies/wip/base_gpu/model.pt --action-noise 0
+    python tools/stability_study.py --policy model.pt --physics-dt 0.0025 --torque-delay 0.003 0.003
     python tools/stability_study.py --backend newton --device cuda:0 --worlds 4096 --steps 300
 """
 
@@ -34,6 +37,8 @@ def run(args, physics_dt: float) -> dict:
     cfg = footstep_env_cfg(num_envs=args.worlds)
     cfg.seed = args.seed
     cfg.sim.physics_dt = physics_dt
+    if args.torque_delay is not None:
+        cfg.randomization.torque_delay = tuple(args.torque_delay)
     env = make_env(args.backend, cfg, device=args.device)
     policy = None
     if args.policy is not None:
@@ -61,15 +66,20 @@ def run(args, physics_dt: float) -> dict:
         max_qvel = torch.maximum(max_qvel, torch.nan_to_num(qvel, nan=0.0).abs().max())
     seconds = time.perf_counter() - t0
     stats = env.read_stats()
+    # What the last resets drew, to show the delay model in use: the range, or one held value.
+    drawn = env.sim.torque_delay.numpy() * physics_dt
     return {
         "physics_dt": physics_dt,
         "substeps": env.sim.substeps,
         "worlds": args.worlds,
         "policy_steps": args.steps,
+        "torque_delay_s": list(cfg.randomization.torque_delay),
+        "drawn_delay_ms": [round(float(x) * 1e3, 4) for x in (drawn.min(), drawn.mean(), drawn.max())],
         "unstable_resets": stats["unstable_resets"],
         "unstable_per_1k_world_steps": 1000.0 * stats["unstable_resets"] / (args.worlds * args.steps),
         "episodes": stats["episodes"],
         "falls": stats["falls"],
+        "fall_rate": stats["falls"] / max(stats["episodes"], 1),
         "max_abs_joint_qpos_kept": float(max_qpos),
         "max_abs_qvel_kept": float(max_qvel),
         "seconds": seconds,
@@ -86,11 +96,17 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--policy", type=Path, default=None, help="checkpoint or export; default: flailing actions")
     parser.add_argument("--action-noise", type=float, default=0.5, help="std of noise added to the policy's actions")
     parser.add_argument("--hold", type=int, default=4, help="policy steps each random action is held")
+    parser.add_argument(
+        "--torque-delay", type=float, nargs=2, metavar=("LO", "HI"), default=None,
+        help="range of the randomized torque delay [s] (default: the training configuration's)",
+    )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=None, help="JSON file for the rows")
     args = parser.parse_args(argv)
     if args.worlds < 1 or args.steps < 1 or args.hold < 1 or min(args.physics_dt) <= 0:
         parser.error("--worlds, --steps, --hold and every --physics-dt must be positive")
+    if args.torque_delay is not None and not 0 <= args.torque_delay[0] <= args.torque_delay[1]:
+        parser.error("--torque-delay needs 0 <= LO <= HI")
     if args.policy is not None and not args.policy.is_file():
         parser.error(f"--policy: file not found: {args.policy}")
     import warp as wp
@@ -102,7 +118,8 @@ def main(argv=None) -> list[dict]:
         rows.append(row)
         print(
             f"dt {dt * 1e3:.3g} ms ({row['substeps']} substeps): unstable {row['unstable_resets']} "
-            f"({row['unstable_per_1k_world_steps']:.3f} per 1k world-steps), falls {row['falls']}, "
+            f"({row['unstable_per_1k_world_steps']:.3f} per 1k world-steps), falls {row['falls']} of "
+            f"{row['episodes']} episodes, "
             f"max |joint qpos| {row['max_abs_joint_qpos_kept']:.3g}, max |qvel| {row['max_abs_qvel_kept']:.3g}, "
             f"{row['seconds']:.1f} s",
             flush=True,

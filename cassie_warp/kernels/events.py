@@ -28,13 +28,14 @@ class ResetParams:
     friction_hi: float
     com_lo: float
     com_hi: float
-    delay_lo: int
-    delay_hi: int
+    # Torque delay [fractional physics steps]: range and the value without randomization.
+    delay_lo: float
+    delay_hi: float
     joint_noise: float
     pelvis_vel_noise: float
     yaw_lo: float
     yaw_hi: float
-    nominal_delay: int
+    nominal_delay: float
     pelvis_body: int
     free_base: int
 
@@ -117,7 +118,7 @@ def reset_worlds(
     # Out (simulator):
     reset_qpos_out: wp.array2d[float],
     reset_qvel_out: wp.array2d[float],
-    torque_delay_out: wp.array[int],
+    torque_delay_out: wp.array[float],
     body_mass_out: wp.array2d[float],
     body_inertia_out: wp.array2d[wp.vec3],
     body_ipos_out: wp.array2d[wp.vec3],
@@ -167,7 +168,7 @@ def reset_worlds(
     # body's geoms share one friction factor, drawn by body index, so that simulators whose models
     # list different geoms (Newton keeps only the colliding ones) still draw the same factors.
     if rp.randomize != 0:
-        torque_delay_out[w] = wp.randi(rng, rp.delay_lo, rp.delay_hi + 1)
+        torque_delay_out[w] = wp.randf(rng, rp.delay_lo, rp.delay_hi)
         for b in range(nominal_mass.shape[0]):
             mass_scale = wp.randf(rng, rp.mass_lo, rp.mass_hi)
             body_mass_out[w, b] = nominal_mass[b] * mass_scale

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -50,7 +51,8 @@ class SimCfg:
     terrain_keep_clear: float = 0.5
     """Tiles whose centre is closer than this to the origin [m] are left out (the robot starts there)."""
     torque_delay_max: int = 8
-    """Length of the torque delay line [physics steps]; a world's delay is at most this."""
+    """Depth of the torque delay line [physics steps]: it holds the commands of the last
+    ``torque_delay_max + 1`` steps, and a world's (fractional) delay is at most this."""
     torque_speed_limit: bool = False
     """Limit each motor's torque by its torque-speed curve (full torque to half the no-load speed, zero at it)."""
     use_cuda_graph: bool = True
@@ -59,6 +61,14 @@ class SimCfg:
     @property
     def substeps(self) -> int:
         return int(round(self.policy_dt / self.physics_dt))
+
+    def delay_line_steps(self, delay: float) -> int:
+        """The ``torque_delay_max`` that a delay of ``delay`` seconds needs at this timestep.
+
+        A fractional delay of k + f steps blends the commands k and k + 1 steps old, so the line
+        must reach ceil(delay / physics_dt); the tolerance keeps 4 ms at 0.5 ms at 8 steps, not 9.
+        """
+        return max(0, math.ceil(delay / self.physics_dt - 1e-9))
 
     def validate(self) -> None:
         """Raise ValueError on values the simulator cannot honour."""

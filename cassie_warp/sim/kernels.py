@@ -28,7 +28,7 @@ def pd_control(
     target_in: wp.array2d[float],
     kp_in: wp.array2d[float],
     kd_in: wp.array2d[float],
-    delay_in: wp.array[int],
+    delay_in: wp.array[float],
     # Out:
     delay_line_out: wp.array3d[float],
     ctrl_out: wp.array[float],
@@ -36,7 +36,8 @@ def pd_control(
 ):
     """Joint-space PD, converted to a motor-side command; the command leaves a delay line.
 
-    ``delay_line_out[world, k, motor]`` holds the command issued ``k`` physics steps ago.
+    ``delay_line_out[world, k, motor]`` holds the command issued ``k`` physics steps ago, and
+    ``delay_in[world]`` is the delay in fractional physics steps, clamped to the line's depth.
     """
     world, motor = wp.tid()
     nu = gear.shape[0]
@@ -53,7 +54,15 @@ def pd_control(
     for k in range(depth - 1, 0, -1):
         delay_line_out[world, k, motor] = delay_line_out[world, k - 1, motor]
     delay_line_out[world, 0, motor] = command
-    applied = delay_line_out[world, wp.min(delay_in[world], depth - 1), motor]
+    # Commands hold for a whole physics step. Shifted by k + f steps, the delayed command switches
+    # a fraction f into the step, so over this step it is the command k + 1 steps old for f of the
+    # time and the one k steps old for the rest: the blend gives the step the same impulse.
+    delay = wp.clamp(delay_in[world], 0.0, float(depth - 1))
+    k = int(delay)
+    f = delay - float(k)
+    applied = delay_line_out[world, k, motor]
+    if f > 0.0:
+        applied = (1.0 - f) * applied + f * delay_line_out[world, k + 1, motor]
     ctrl_out[world * nu + motor] = applied
     joint_torque_out[world, motor] = applied * g
 

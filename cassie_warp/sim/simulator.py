@@ -58,7 +58,7 @@ def allocate_interface(sim, num_worlds: int, torque_delay_max: int) -> None:
     sim.pd_target = wp.array(np.tile(robot.NEUTRAL_MOTOR_POS, (n, 1)), dtype=float)
     sim.kp = wp.array(np.tile(robot.PD_KP, (n, 1)), dtype=float)
     sim.kd = wp.array(np.tile(robot.PD_KD, (n, 1)), dtype=float)
-    sim.torque_delay = wp.zeros(n, dtype=int)
+    sim.torque_delay = wp.zeros(n, dtype=float)
     sim.delay_line = wp.zeros((n, torque_delay_max + 1, nu), dtype=float)
     sim.joint_torque = wp.zeros((n, nu), dtype=float)
     sim.foot_force = wp.zeros((n, 2), dtype=float)
@@ -75,7 +75,9 @@ class CassieSim:
     Buffers (N = number of worlds):
       pd_target (N, 10)     motor PD setpoints [rad], MuJoCo joint angles
       kp, kd (N, 10)        per-world joint PD gains
-      torque_delay (N,)     per-world torque delay [physics steps], at most cfg.torque_delay_max
+      torque_delay (N,)     per-world torque delay [physics steps, fractional: seconds / physics_dt],
+                            at most cfg.torque_delay_max
+      delay_line (N, torque_delay_max + 1, 10)   motor commands of the last physics steps, newest first
       joint_torque (N, 10)  joint-side motor torque applied in the last physics step [N·m]
       foot_force (N, 2)     sum over the last policy step's physics steps of each foot's normal
                             contact force [N] (divide by ``substeps`` for the mean)

@@ -9,7 +9,6 @@ device. Only the physics differs, so any difference between the two is the simul
 from __future__ import annotations
 
 import copy
-import math
 
 from cassie_warp.config import EnvCfg
 from cassie_warp.env import CassieFootstepEnv
@@ -27,7 +26,7 @@ class MujocoFootstepEnv(CassieFootstepEnv):
         cfg = copy.deepcopy(cfg)
         cfg.sim = self.mujoco_options.sim_cfg(cfg.sim)
         # A finer timestep needs a longer delay line for the same randomized delay in seconds.
-        longest = math.ceil(cfg.randomization.torque_delay[1] / cfg.sim.physics_dt - 1e-9)
+        longest = cfg.sim.delay_line_steps(cfg.randomization.torque_delay[1])
         cfg.sim.torque_delay_max = max(cfg.sim.torque_delay_max, longest)
         super().__init__(cfg, device="cpu", sim_factory=self._make_sim)
 

@@ -64,8 +64,9 @@ class MujocoOptions:
     """Factor on every geom's sliding friction (the floor's and the feet's)."""
     added_mass: float = 0.0
     """Payload [kg] added to the pelvis, its inertia growing in proportion."""
-    torque_delay: int | None = None
-    """Torque delay [physics steps] of every robot (default: what the environment's reset sets)."""
+    torque_delay: float | None = None
+    """Torque delay [s] of every robot, fractional in physics steps where it falls between them
+    (default: what the environment's reset draws)."""
     torque_speed_limit: bool | None = None
     """Motor torque-speed limit (default: the SimCfg's)."""
     threads: int = 0
@@ -86,8 +87,8 @@ class MujocoOptions:
             raise ValueError(f"friction_scale must be positive, got {self.friction_scale}")
         if self.added_mass < 0:
             raise ValueError(f"added_mass must be non-negative, got {self.added_mass}")
-        if self.torque_delay is not None and self.torque_delay < 0:
-            raise ValueError(f"torque_delay must be non-negative, got {self.torque_delay}")
+        if self.torque_delay is not None and not 0 <= self.torque_delay <= 0.05:
+            raise ValueError(f"torque_delay is in seconds and must be in [0, 0.05], got {self.torque_delay}")
 
     def sim_cfg(self, base: SimCfg) -> SimCfg:
         """The SimCfg that the environment's kernels see: its timestep decides substeps and delays."""
@@ -99,7 +100,7 @@ class MujocoOptions:
         if self.torque_speed_limit is not None:
             cfg.torque_speed_limit = self.torque_speed_limit
         if self.torque_delay is not None:
-            cfg.torque_delay_max = max(cfg.torque_delay_max, self.torque_delay)
+            cfg.torque_delay_max = max(cfg.torque_delay_max, cfg.delay_line_steps(self.torque_delay))
         return cfg
 
     def resolved(self, cfg: SimCfg) -> dict:
@@ -349,7 +350,7 @@ class MujocoCassieSim:
             self._write_dynamics(ids)
             self.batch.forward(ids, stage=_VEL)
             if self.options.torque_delay is not None:
-                a["torque_delay"][ids] = self.options.torque_delay
+                a["torque_delay"][ids] = self.options.torque_delay / self.cfg.physics_dt
             for name in ("delay_line", "foot_force", "foot_speed", "joint_torque"):
                 a[name][ids] = 0.0
         self._sync_state()

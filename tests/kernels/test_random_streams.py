@@ -31,17 +31,16 @@ def assert_uncorrelated(columns: dict[str, np.ndarray], bound: float) -> None:
     assert not bad, bad
 
 
-@pytest.mark.parametrize("N, bound", SIZES)
-def test_draws_of_one_reset_are_independent(N, bound):
-    cfg = EnvCfg(num_envs=N)
-    cfg.commands.turn_rate = (-0.5, 0.5)
+def run_reset(cfg: EnvCfg, step: int = 5):
+    """One reset of every world of ``cfg`` (seed 2, policy step ``step``); the simulator's outputs."""
+    N = cfg.num_envs
     cp, rp = command_params(cfg), reset_params(cfg, pelvis_body=1)
     b = EnvBuffers.allocate(N, 10)
     b.gamma_rule.fill_(GAMMA_MODES["sampled"])
-    b.step_counter.assign([5])
+    b.step_counter.assign([step])
     ones = lambda k, dtype=float: wp.array(np.ones((k, 3) if dtype is wp.vec3 else k, np.float32), dtype=dtype)  # noqa: E731
     qpos, qvel = wp.zeros((N, robot.NQ), dtype=float), wp.zeros((N, robot.NV), dtype=float)
-    delay = wp.zeros(N, dtype=int)
+    delay = wp.zeros(N, dtype=float)
     mass, damping = wp.zeros((N, BODIES), dtype=float), wp.zeros((N, DOFS), dtype=float)
     inertia, ipos = wp.zeros((N, BODIES), dtype=wp.vec3), wp.zeros((N, BODIES), dtype=wp.vec3)
     friction = wp.zeros((N, GEOMS), dtype=wp.vec3)
@@ -60,6 +59,14 @@ def test_draws_of_one_reset_are_independent(N, bound):
             b.episode_terms, b.prev_action, b.prev_torque,
         ],
     )  # fmt: skip
+    return b, qpos, qvel, delay, mass, ipos, damping, friction
+
+
+@pytest.mark.parametrize("N, bound", SIZES)
+def test_draws_of_one_reset_are_independent(N, bound):
+    cfg = EnvCfg(num_envs=N)
+    cfg.commands.turn_rate = (-0.5, 0.5)
+    b, qpos, qvel, delay, mass, ipos, damping, friction = run_reset(cfg)
     q, v, cmd, ip = qpos.numpy(), qvel.numpy(), b.pending_cmd.numpy(), ipos.numpy()
     columns = {
         "yaw": b.heading.numpy(),
@@ -137,3 +144,25 @@ def test_streams_of_neighbouring_steps_never_coincide():
             assert not np.any(s[a, lo:hi] == s[b, lo - shift : hi - shift]), (a, b, shift)
     # Neighbouring worlds and steps of one stage differ too.
     assert not np.any(s[:, :, 1:] == s[:, :, :-1]) and not np.any(s[:, 1:] == s[:, :-1])
+
+
+def test_torque_delay_is_drawn_in_seconds():
+    """The delay is drawn in seconds, continuously: the same seed draws the same delays at 1.25 and
+    2.5 ms (fractional physics steps where they fall between steps), uniform over the range."""
+    seconds = {}
+    for dt in (0.00125, 0.0025):
+        cfg = EnvCfg(num_envs=4096)
+        cfg.sim.physics_dt = dt
+        seconds[dt] = run_reset(cfg)[3].numpy().astype(np.float64) * dt
+        cfg.randomization.enabled = False
+        assert np.allclose(run_reset(cfg)[3].numpy() * dt, 0.003, rtol=1e-6)
+    np.testing.assert_allclose(seconds[0.00125], seconds[0.0025], rtol=1e-6)
+    s = seconds[0.0025]
+    lo, hi = EnvCfg().randomization.torque_delay
+    assert lo <= s.min() < lo + 1e-5 and hi - 1e-5 < s.max() <= hi
+    # Uniform: mean 3 ms and standard deviation 2 ms / sqrt(12), each within 4 of its standard errors.
+    assert abs(s.mean() - 0.003) < 4 * 0.000577 / 64 and abs(s.std() - 0.000577) < 4 * 0.000258 / 64
+    # Continuous, not rounded: rounding drew only 1 or 2 steps (2.5 or 5 ms) at 2.5 ms; now almost
+    # no draw is a whole number of steps.
+    steps = s / 0.0025
+    assert np.mean(np.abs(steps - np.round(steps)) < 1e-3) < 0.01

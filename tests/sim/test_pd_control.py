@@ -1,14 +1,17 @@
-"""Joint PD at the physics rate: step responses on the test stand, torque limits, torque delay."""
+"""Joint PD at the physics rate: step responses on the test stand, torque limits, the fractional
+torque delay line against a NumPy reference."""
 
 from __future__ import annotations
 
 import mujoco
 import numpy as np
 import pytest
+import warp as wp
 
 from cassie_warp import robot
+from cassie_warp.config import EnvCfg
 from cassie_warp.mjcf import build
-from cassie_warp.sim import CassieSim, SimCfg
+from cassie_warp.sim import CassieSim, SimCfg, kernels
 
 SUBSTEPS = 50
 STEP = np.array([0.2, 0.2, 0.2, 0.2, 0.2, -0.2, 0.2, 0.2, 0.2, 0.2])
@@ -108,10 +111,83 @@ def test_torque_saturates_at_limit():
     np.testing.assert_allclose(sim.joint_torque.numpy(), small * robot.PD_KP, rtol=1e-4)
 
 
+def delayed(history: np.ndarray, delays, depth: int) -> np.ndarray:
+    """NumPy reference of the delay line: ``history`` (steps, worlds, ...) holds each step's command;
+    a delay d = k + f steps (at most ``depth - 1``) applies (1 - f) * line[k] + f * line[k + 1],
+    with nothing (zero) issued before the first step."""
+    padded = np.concatenate([np.zeros((depth,) + history.shape[1:]), history.astype(np.float64)])
+    out = np.zeros(history.shape)
+    for w, d in enumerate(np.minimum(delays, depth - 1)):
+        k, f = int(d), d - int(d)
+        for n in range(len(history)):
+            out[n, w] = (1 - f) * padded[n + depth - k, w] + f * padded[n + depth - k - 1, w]
+    return out
+
+
+def kernel_delay_line(delays, depth: int, steps: int):
+    """pd_control alone, with kp = 1, kd = 0, unit gears and no binding limit, so that each step's
+    command is its target: returns the commands (steps, worlds, motors) and what was applied."""
+    n, nu = len(delays), robot.NU
+    commands = np.random.default_rng(3).uniform(-1.0, 1.0, (steps, n, nu)).astype(np.float32)
+    target = wp.zeros((n, nu), dtype=float)
+    line, ctrl, torque = wp.zeros((n, depth, nu), dtype=float), wp.zeros(n * nu, dtype=float), wp.zeros((n, nu))
+    inputs = [
+        wp.array(robot.MOTOR_QPOS, dtype=int), wp.array(robot.MOTOR_QVEL, dtype=int), wp.ones(nu, dtype=float),
+        wp.full(nu, 10.0, dtype=float), wp.ones(nu, dtype=float), 0, wp.zeros((n, robot.NQ), dtype=float),
+        wp.zeros((n, robot.NV), dtype=float), target, wp.ones((n, nu), dtype=float), wp.zeros((n, nu), dtype=float),
+        wp.array(np.asarray(delays, dtype=np.float32), dtype=float),
+    ]  # fmt: skip
+    applied = []
+    for c in commands:
+        target.assign(c)
+        wp.launch(kernels.pd_control, dim=(n, nu), inputs=inputs, outputs=[line, ctrl, torque], device="cpu")
+        applied.append(ctrl.numpy().reshape(n, nu).copy())
+    return commands, np.array(applied)
+
+
+def test_integer_delays_pick_one_command():
+    """Whole-step delays apply exactly the command that many steps old (the line's last entry
+    beyond its depth), bit for bit as a plain delay line would."""
+    delays, depth = np.array([0.0, 1.0, 3.0, 5.0, 9.0]), 6
+    commands, applied = kernel_delay_line(delays, depth, steps=12)
+    padded = np.concatenate([np.zeros((depth,) + commands.shape[1:], np.float32), commands])
+    for w, d in enumerate(delays):
+        k = min(int(d), depth - 1)
+        np.testing.assert_array_equal(applied[:, w], padded[depth - k : depth - k + len(commands), w])
+    np.testing.assert_array_equal(applied, delayed(commands, delays, depth))
+
+
+def test_fractional_delays_blend_neighbours():
+    delays, depth = np.array([0.5, 2.5, 0.25, 3.9, 4.75]), 5
+    commands, applied = kernel_delay_line(delays, depth, steps=12)
+    np.testing.assert_allclose(applied, delayed(commands, delays, depth), rtol=1e-6, atol=1e-6)
+    # Half a step is the mean of the two neighbouring commands: here of steps n and n - 1.
+    np.testing.assert_allclose(applied[1:, 0], 0.5 * (commands[1:, 0] + commands[:-1, 0]), rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(applied[0, 0], 0.5 * commands[0, 0], rtol=1e-6)
+    # Beyond the depth the last entry holds: 4.75 steps in a 5-deep line apply the command 4 steps old.
+    np.testing.assert_array_equal(applied[4:, 4], commands[:-4, 4])
+
+
+def test_delay_line_must_reach_the_longest_delay():
+    cfg = EnvCfg()
+    cfg.validate()  # 4 ms at 0.5 ms: exactly 8 steps, the default depth
+    cfg.randomization.torque_delay = (0.002, 0.0041)
+    with pytest.raises(ValueError, match="delay line of 9 physics steps"):
+        cfg.validate()
+    cfg = EnvCfg()
+    cfg.sim.physics_dt, cfg.sim.torque_delay_max = 0.00125, 3
+    # 3.2 steps blend the commands 3 and 4 steps old, so a line rounded to 3 steps is too short.
+    with pytest.raises(ValueError, match="delay line of 4 physics steps"):
+        cfg.validate()
+    cfg.sim.torque_delay_max = 4
+    cfg.validate()
+
+
 def test_torque_delay():
-    delays = np.array([0, 1, 4, 8])
+    """The delay line in the simulator: what reaches MuJoCo's joints is the delayed PD torque."""
+    delays = np.array([0.0, 1.0, 2.5, 4.0, 8.0])
     sim = _single_step_sim(len(delays), torque_delay_max=8)
-    sim.torque_delay.assign(delays.astype(np.int32))
+    sim.torque_delay.assign(delays.astype(np.float32))
     sim.set_state(sim.reset_qpos.numpy()[0])  # clears the delay lines
     targets = np.tile(robot.NEUTRAL_MOTOR_POS + STEP, (len(delays), 1)).astype(np.float32)
     sim.pd_target.assign(targets)
@@ -127,7 +203,7 @@ def test_torque_delay():
         np.testing.assert_allclose(qfrc, applied[-1], atol=1e-3)
     commanded, applied = np.array(commanded), np.array(applied)
     assert np.abs(commanded).max() > 10.0
-    for w, k in enumerate(delays):
-        # A world with delay k applies, at physics step n, the command issued at step n - k.
-        np.testing.assert_array_equal(applied[:k, w], 0.0)
-        np.testing.assert_allclose(applied[k:, w], commanded[: steps - k, w], atol=1e-3, err_msg=f"delay {k}")
+    for w, d in enumerate(delays):
+        # Nothing reaches the joints before the first command is d steps old.
+        np.testing.assert_array_equal(applied[: int(d), w], 0.0)
+    np.testing.assert_allclose(applied, delayed(commanded, delays, sim.delay_line.shape[1]), atol=1e-3)

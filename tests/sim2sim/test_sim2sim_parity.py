@@ -50,7 +50,10 @@ def test_randomized_dynamics_agree():
     cfg = footstep_env_cfg(play=False, num_envs=N)
     newton, mj = CassieFootstepEnv(cfg, device="cpu"), MujocoFootstepEnv(cfg)
     assert np.allclose(mj.sim.batch.expand("body_mass"), newton.sim.solver.mjw_model.body_mass.numpy(), rtol=1e-6)
-    assert np.array_equal(mj.sim.torque_delay.numpy(), newton.sim.torque_delay.numpy())
+    delay = newton.sim.torque_delay.numpy()
+    assert np.array_equal(mj.sim.torque_delay.numpy(), delay)
+    # At 1.25 ms the drawn delays fall between physics steps, so the comparison covers the blend.
+    assert np.all(np.abs(delay - np.round(delay)) > 1e-3)
     for _ in range(3):
         newton.step(torch.zeros(N, 10))
         mj.step(torch.zeros(N, 10))
@@ -154,8 +157,9 @@ def test_stress_options_reach_the_model():
     assert np.allclose(m.geom_friction[:, 0], 0.5 * base.geom_friction[:, 0])
     assert np.isclose(m.body_mass.sum(), base.body_mass.sum() + 5.0)
     assert opts.sim_cfg(cfg).substeps == 25
-    sim = MujocoCassieSim(cfg, 2, MujocoOptions(torque_delay=9, torque_speed_limit=True))
-    assert sim.torque_delay.numpy().tolist() == [9, 9] and sim.delay_line.shape[1] == 10
+    # 4.25 ms at 0.5 ms: 8.5 physics steps, blending the commands 8 and 9 steps old.
+    sim = MujocoCassieSim(cfg, 2, MujocoOptions(torque_delay=0.00425, torque_speed_limit=True))
+    assert sim.torque_delay.numpy().tolist() == [8.5, 8.5] and sim.delay_line.shape[1] == 10
     with pytest.raises(ValueError, match="solver"):
         MujocoOptions(solver="dantzig").validate()
 

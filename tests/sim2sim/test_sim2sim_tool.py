@@ -103,7 +103,7 @@ def test_sweep_and_stress_flags(tmp_path):
         "--solver",
         "pgs",
         "--torque-delay",
-        "4",
+        "0.002",
         "--torque-speed-limit",
         "--sweep",
         "torque_delay=0",
@@ -117,7 +117,7 @@ def test_sweep_and_stress_flags(tmp_path):
     assert (
         opts["solver"] == "pgs"
         and opts["iterations"] == 50
-        and opts["torque_delay"] == 4
+        and opts["torque_delay"] == 0.002
         and opts["torque_speed_limit"]
     )
     assert [(r["param"], r["value"]) for r in report["sweep"]] == [
