@@ -76,7 +76,7 @@ def main(args: Args) -> list[dict]:
     import torch
 
     from cassie_warp.config import footstep_env_cfg
-    from cassie_warp.rl import CassieRunner, PPOCfg
+    from cassie_warp.rl import CassieRunner, PPOCfg, json_safe
     from cassie_warp.sim2sim.envs import make_env
 
     gpu = torch.cuda.get_device_name(args.device) if args.device.startswith("cuda") else None
@@ -114,6 +114,9 @@ def main(args: Args) -> list[dict]:
                 "learn_s": learn,
                 "policy_steps_per_s": ppo.num_steps_per_env * worlds / (collect + learn),
                 "collection_steps_per_s": ppo.num_steps_per_env * worlds / collect,
+                "unstable_resets": sum(r["unstable_resets"] for r in runner.logger.history),
+                "world_policy_steps": len(runner.logger.history) * ppo.num_steps_per_env * worlds,
+                "fall_rate_median": _median([r for r in timed if r["fall_rate"] == r["fall_rate"]] or timed, "fall_rate"),
                 "peak_memory_gb": torch.cuda.max_memory_allocated(args.device) / 1e9 if gpu else None,
                 "env_build_s": build_s,
             }
@@ -126,7 +129,7 @@ def main(args: Args) -> list[dict]:
             if args.out is not None:
                 args.out.parent.mkdir(parents=True, exist_ok=True)
                 with open(args.out, "a") as f:
-                    f.write(json.dumps(row) + "\n")
+                    f.write(json.dumps(json_safe(row), allow_nan=False) + "\n")
         del env
     return rows
 

@@ -46,6 +46,7 @@ def snapshot(run_dir: Path, name: str, dest_root: Path = REPO / "assets" / "poli
         "num_envs": settings.get("num_envs", env.get("num_envs")),
         "physics_dt": (env.get("sim") or {}).get("physics_dt"),
         "torque_delay_s": (env.get("randomization") or {}).get("torque_delay"),
+        "torque_delay_model": "uniform in seconds, a fractional delay line (sim.kernels.pd_control)",
         "wall_clock_s": infos.get("wall_clock_s"),
         "command_length_max": infos.get("command_length_max"),
         "latest_metrics": infos.get("latest_metrics"),
