@@ -34,28 +34,10 @@ from pxr import Gf, Sdf, Tf, Usd, UsdGeom, Vt
 import newton
 from cassie_warp import robot
 from cassie_warp.config import EnvCfg, footstep_env_cfg
+from cassie_warp.render import MarkerStyle, error_color
 
 NEUTRAL_COLOR = (0.92, 0.92, 0.92)
 GROUND_COLOR = (0.55, 0.56, 0.58)
-
-
-@dataclass
-class MarkerStyle:
-    good_error: float = 0.1
-    """Step errors up to this [m] are green."""
-    bad_error: float = 0.3
-    """Step errors from this [m] on are red (yellow half-way)."""
-    target_radius: float = 0.06
-    disc_height: float = 0.004
-    touchdown_radius: float = 0.03
-
-
-def error_color(error: float, style: MarkerStyle = MarkerStyle()) -> tuple[float, float, float]:
-    """Green -> yellow -> red over [good_error, bad_error]."""
-    s = float(np.clip((error - style.good_error) / (style.bad_error - style.good_error), 0.0, 1.0))
-    green, yellow, red = np.array([0.1, 0.7, 0.2]), np.array([0.95, 0.8, 0.1]), np.array([0.85, 0.1, 0.1])
-    c = green + (yellow - green) * (2 * s) if s < 0.5 else yellow + (red - yellow) * (2 * s - 1)
-    return tuple(float(v) for v in c)
 
 
 @dataclass

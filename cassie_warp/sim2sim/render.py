@@ -3,63 +3,25 @@
 Both are ``on_step`` hooks for ``suite.run_suite``: after every policy step they copy the chosen
 world's qpos into an MjData of their own and show it (the video from a camera following the pelvis).
 
-MuJoCo picks its OpenGL backend when ``mujoco`` is first imported, so a headless caller chooses
-``MUJOCO_GL`` (egl or osmesa) before that; ``pick_gl_backend`` probes which works in a subprocess.
+MuJoCo picks its OpenGL backend when its renderer is first imported, so a headless caller chooses
+``MUJOCO_GL`` (egl or osmesa) before that; ``pick_gl_backend`` (``cassie_warp.render``) probes
+which works in a subprocess.
 """
 
 from __future__ import annotations
 
-import os
-import shutil
-import subprocess
-import sys
 import time
 from pathlib import Path
 
-_PROBE = (
-    "import mujoco\n"
-    "m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\".1\"/></worldbody></mujoco>')\n"
-    "r = mujoco.Renderer(m, 8, 8); r.update_scene(mujoco.MjData(m)); r.render()\n"
+# The shared pieces live in cassie_warp.render; tools/sim2sim.py and its tests reach them here.
+from cassie_warp.render import (  # noqa: F401
+    Mp4Writer,
+    RenderUnavailable,
+    ffmpeg_executable,
+    has_display,
+    offscreen_renderer,
+    pick_gl_backend,
 )
-
-
-def has_display() -> bool:
-    return sys.platform != "linux" or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
-
-def pick_gl_backend() -> str | None:
-    """Set MUJOCO_GL to a backend that renders offscreen here, unless it is set; return it, or
-    None when none works. Call before anything imports mujoco."""
-    if os.environ.get("MUJOCO_GL"):
-        return os.environ["MUJOCO_GL"]
-    for backend in (["glfw"] if has_display() else []) + ["egl", "osmesa"]:
-        env = dict(os.environ, MUJOCO_GL=backend)
-        try:
-            ok = (
-                subprocess.run(
-                    [sys.executable, "-c", _PROBE], env=env, check=False, capture_output=True, timeout=60
-                ).returncode
-                == 0
-            )
-        except (OSError, subprocess.TimeoutExpired):
-            ok = False
-        if ok:
-            os.environ["MUJOCO_GL"] = backend
-            return backend
-    return None
-
-
-def ffmpeg_executable() -> str | None:
-    try:
-        import imageio_ffmpeg
-
-        return imageio_ffmpeg.get_ffmpeg_exe()
-    except (ImportError, RuntimeError):
-        return shutil.which("ffmpeg")
-
-
-class RenderUnavailable(RuntimeError):
-    pass
 
 
 def _world_index(layout: list[tuple[str, int]], test: str | None, index: int) -> int:
@@ -119,46 +81,29 @@ class VideoRecorder(_WorldFollower):
     def __init__(self, path: str | Path, test: str | None = None, index: int = 0, width: int = 640, height: int = 480):
         super().__init__(test, index)
         self.path, self.width, self.height = Path(path), width, height
-        self.ffmpeg = ffmpeg_executable()
-        if self.ffmpeg is None:
+        if ffmpeg_executable() is None:
             raise RenderUnavailable("--video needs an MP4 encoder: pip install imageio-ffmpeg, or put ffmpeg on PATH")
-        self.renderer = self.proc = None
-        self.frames = 0
+        self.renderer = self.writer = None
 
     def _opened(self) -> None:
-        import mujoco
-
-        try:
-            self.renderer = mujoco.Renderer(self.model, self.height, self.width)
-        except Exception as exc:  # GL errors come from several libraries
-            raise RenderUnavailable(
-                f"offscreen rendering failed ({type(exc).__name__}: {exc}); set MUJOCO_GL=egl or MUJOCO_GL=osmesa "
-                "(with libegl1 or libosmesa6 installed)"
-            ) from exc
+        self.renderer = offscreen_renderer(self.model, self.width, self.height)
         self.cam = self._camera()
-        fps = round(1.0 / self.env.cfg.sim.policy_dt)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        cmd = [self.ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24"]
-        cmd += ["-s", f"{self.width}x{self.height}", "-r", str(fps), "-i", "-", "-pix_fmt", "yuv420p", str(self.path)]
-        self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE)
+        self.writer = Mp4Writer(self.path, self.width, self.height, round(1.0 / self.env.cfg.sim.policy_dt))
 
     def __call__(self, env, step: int, layout) -> None:
         if not self._attach(env, layout):
             return
         self._pose()
         self.renderer.update_scene(self.data, camera=self.cam)
-        self.proc.stdin.write(self.renderer.render().tobytes())
-        self.frames += 1
+        self.writer.write(self.renderer.render())
 
     def close(self) -> dict:
-        if self.proc is not None:
-            self.proc.stdin.close()
-            self.proc.wait()
+        frames = self.writer.close() if self.writer is not None else 0
         if self.renderer is not None:
             self.renderer.close()
         if self.env is None:
             return {"path": None, "error": f"no world {self.index} of test {self.test!r} ran"}
-        return {"path": str(self.path), "frames": self.frames, "world": self.world}
+        return {"path": str(self.path), "frames": frames, "world": self.world}
 
 
 class LiveViewer(_WorldFollower):
