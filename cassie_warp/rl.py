@@ -301,6 +301,9 @@ class CassieRunner(OnPolicyRunner):
             torch.distributed.init_process_group(backend="gloo", rank=self.gpu_global_rank, world_size=self.gpu_world_size)
 
     def save(self, path: str, infos: dict | None = None) -> None:
+        # rsl-rl names a checkpoint after its last iteration's index; the file here is named after
+        # the iterations it completes, the number the progress line shows and a resume continues from.
+        path = os.path.join(os.path.dirname(path), f"model_{self.current_learning_iteration + 1}.pt")
         saved = self.alg.save()
         # The number of completed iterations, so that a resumed run continues with the next one.
         saved["iter"] = self.current_learning_iteration + 1

@@ -273,8 +273,8 @@ def main(args: TrainArgs) -> Path:
         if args.max_minutes is not None and (time.time() - t0) / 60.0 > args.max_minutes:
             print(f"stopping after {(time.time() - t0) / 60:.1f} min (budget {args.max_minutes} min)")
             break
-    # rsl-rl names a checkpoint after the index of its last iteration; only rank 0 writes files.
-    checkpoint = run_dir / f"model_{runner.current_learning_iteration - 1}.pt"
+    # The last checkpoint is named after the iterations completed; only rank 0 writes files.
+    checkpoint = run_dir / f"model_{runner.current_learning_iteration}.pt"
     if rank != 0:
         return checkpoint
     with cli.library_prints(args.verbose):

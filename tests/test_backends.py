@@ -46,7 +46,7 @@ def trained(tmp_path_factory) -> dict[str, Path]:
 def test_two_iterations_run_end_to_end(trained, backend):
     checkpoint = trained[backend]
     data = read_checkpoint(checkpoint)
-    assert checkpoint.name == "model_1.pt" and data["iter"] == 2
+    assert checkpoint.name == "model_2.pt" and data["iter"] == 2
     assert all(torch.isfinite(v).all() for v in data["actor_state_dict"].values())
     config = json.loads((checkpoint.parent / "config.json").read_text())
     assert config["args"]["backend"] == backend
@@ -59,7 +59,7 @@ def test_checkpoint_resumes_on_the_other_backend(trained, tmp_path, written, res
     before = read_checkpoint(trained[written])
     new = train.main(tiny_args(tmp_path, resumed, resume=trained[written]))
     after = read_checkpoint(new)
-    assert new.name == "model_3.pt" and after["iter"] == 4
+    assert new.name == "model_4.pt" and after["iter"] == 4
     assert after["infos"]["env_step_counter"] > before["infos"]["env_step_counter"]
     key = next(k for k in before["actor_state_dict"] if "obs_normalizer" in k and "count" in k)
     assert after["actor_state_dict"][key] > before["actor_state_dict"][key]

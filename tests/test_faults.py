@@ -24,7 +24,7 @@ def test_training_killed_while_writing_a_checkpoint(tmp_path, monkeypatch):
 
     def torn_save(obj, f, *args, **kwargs):
         # The second checkpoint gets half its bytes on disk, then the process dies.
-        if not Path(f).name.startswith("model_1.pt"):
+        if not Path(f).name.startswith("model_2.pt"):
             return real_save(obj, f, *args, **kwargs)
         buffer = io.BytesIO()
         real_save(obj, buffer)
@@ -38,9 +38,9 @@ def test_training_killed_while_writing_a_checkpoint(tmp_path, monkeypatch):
         train.main(args)
 
     # Nothing torn is left under a checkpoint's name, and the previous one loads as before.
-    assert sorted(p.name for p in tmp_path.glob("model_*")) == ["model_0.pt"]
+    assert sorted(p.name for p in tmp_path.glob("model_*")) == ["model_1.pt"]
     assert not list(tmp_path.glob("*.tmp"))
-    previous = tmp_path / "model_0.pt"
+    previous = tmp_path / "model_1.pt"
     data = read_checkpoint(previous)
     check_compatible(data, interface_signature(args.ppo), previous)
     assert data["iter"] == 1

@@ -60,5 +60,5 @@ def test_two_gloo_processes_stay_in_sync(tmp_path):
     for a, b in zip(r0["params"], r1["params"]):
         assert torch.allclose(torch.tensor(a), torch.tensor(b), atol=1e-6)  # identical after every update
     assert r0["params"][0] != r0["params"][1]  # and they did change
-    assert sorted(p.name for p in run_dir.glob("model_*.pt")) == ["model_0.pt", "model_1.pt"]
+    assert sorted(p.name for p in run_dir.glob("model_*.pt")) == ["model_1.pt", "model_2.pt"]
     assert (run_dir / "config.json").is_file() and json.loads((run_dir / "config.json").read_text())["world_size"] == 2

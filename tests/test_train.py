@@ -31,10 +31,10 @@ def trained(tmp_path_factory):
 
 def test_training_writes_checkpoint_config_metrics(trained):
     run_dir, checkpoint = trained
-    assert checkpoint.is_file() and checkpoint.name == "model_1.pt"
+    assert checkpoint.is_file() and checkpoint.name == "model_2.pt"
     data = read_checkpoint(checkpoint)
     assert data["iter"] == 2
-    first = read_checkpoint(run_dir / "model_0.pt")
+    first = read_checkpoint(run_dir / "model_1.pt")
     changed = [k for k, v in data["actor_state_dict"].items() if not torch.equal(v, first["actor_state_dict"][k])]
     assert any("rnn" in k for k in changed)  # the second update moved the weights (finite losses)
     assert all(torch.isfinite(v).all() for v in data["actor_state_dict"].values())
@@ -52,7 +52,7 @@ def test_resume_continues_the_iteration_count(trained, tmp_path):
     before = read_checkpoint(checkpoint)
     new = train.main(tiny_args(tmp_path, resume=checkpoint))
     after = read_checkpoint(new)
-    assert new.name == "model_3.pt" and after["iter"] == 4
+    assert new.name == "model_4.pt" and after["iter"] == 4
     # The normaliser and optimizer state travelled with the checkpoint and kept evolving.
     key = next(k for k in before["actor_state_dict"] if "obs_normalizer" in k and "count" in k)
     assert after["actor_state_dict"][key] > before["actor_state_dict"][key]
@@ -112,9 +112,9 @@ def test_resume_auto_continues_the_newest_checkpoint(trained, tmp_path):
     copy = tmp_path / "run"
     shutil.copytree(run_dir, copy)
     new = train.main(tiny_args(copy, resume=Path("auto")))
-    assert new.name == "model_3.pt" and read_checkpoint(new)["iter"] == 4
+    assert new.name == "model_4.pt" and read_checkpoint(new)["iter"] == 4
     fresh = train.main(tiny_args(tmp_path / "empty", resume=Path("auto")))
-    assert fresh.name == "model_1.pt"
+    assert fresh.name == "model_2.pt"
     with pytest.raises(SystemExit, match="needs --run-dir"):
         args = tiny_args(tmp_path)
         args.run_dir, args.resume = None, Path("auto")
