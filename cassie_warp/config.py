@@ -315,3 +315,12 @@ def footstep_env_cfg(
         cfg.observations.noise = False
         cfg.randomization.enabled = False
     return cfg
+
+
+def clean_start(cfg: EnvCfg) -> EnvCfg:
+    """Start every episode from the standing pose at rest, facing +x: no hip-joint or pelvis
+    velocity noise and zero yaw. Driven command modes already start at phase 0."""
+    cfg.randomization.init_joint_noise = 0.0
+    cfg.randomization.init_pelvis_vel = 0.0
+    cfg.randomization.init_yaw = (0.0, 0.0)
+    return cfg

@@ -7,7 +7,8 @@ whole step is one captured graph, replayed without a host sync.
 
 from __future__ import annotations
 
-import numpy as np
+from collections.abc import Callable
+
 import torch
 import warp as wp
 from tensordict import TensorDict
@@ -17,31 +18,33 @@ from cassie_warp.config import REWARD_TERMS, EnvCfg
 from cassie_warp.graph import GraphRunner
 from cassie_warp.kernels import actions as action_kernels
 from cassie_warp.kernels import commands, events, observations, rewards
-from cassie_warp.sim import CassieSim
-from cassie_warp.state import STAT_EPISODES, STAT_FALLS, STAT_UNSTABLE, STAT_TOUCHDOWNS, EnvBuffers
+from cassie_warp import sim as sim_backends
+from cassie_warp.sim import Backend
+from cassie_warp.env_io import CommandInputs, EnvReports
+from cassie_warp.state import EnvBuffers
 
 from rsl_rl.env import VecEnv
 
-# Decay of the running step-error and fall-rate estimates reported every step in extras["log"].
-_LOG_DECAY = 0.98
-
-
-class CassieFootstepEnv(VecEnv):
+class CassieFootstepEnv(EnvReports, CommandInputs, VecEnv):
     """N Cassies walking to commanded footsteps. Observations: ``policy`` (42) and ``critic``."""
 
-    def __init__(self, cfg: EnvCfg, device: str | None = None, sim_factory=CassieSim):
-        """``sim_factory(sim_cfg, num_worlds, device)`` builds the simulator (Newton by default;
-        the sim-to-sim tool passes C MuJoCo's)."""
+    def __init__(self, cfg: EnvCfg, device: str | None = None, backend: str | Backend | Callable = "newton", options=None):
+        """``backend``: the simulator, by name (``sim.BACKENDS``: newton, mujoco), a ``sim.Backend``,
+        or a factory ``(sim_cfg, num_worlds, device) -> Simulator``; ``options`` are the backend's
+        own (``sim.MujocoOptions`` for mujoco)."""
+        sim_backend = sim_backends.backend(backend)
+        cfg = sim_backend.env_cfg(cfg, options)
         cfg.validate()
         self.cfg = cfg
-        self.wp_device = wp.get_device(device)
+        self.backend = sim_backend.name
+        self.wp_device = wp.get_device(sim_backend.device or device)
         self.device = "cpu" if self.wp_device.is_cpu else f"cuda:{self.wp_device.ordinal}"
         self.num_envs = cfg.num_envs
         self.num_actions = cfg.num_actions
         self.max_episode_length = cfg.termination.episode_steps
         n = self.num_envs
         with wp.ScopedDevice(self.wp_device):
-            self.sim = sim_factory(cfg.sim, n, self.wp_device)
+            self.sim = sim_backend.build(cfg.sim, n, self.wp_device, options)
             self.buf = EnvBuffers.allocate(n, len(REWARD_TERMS))
             self._make_params()
             self._copy_nominal_dynamics()
@@ -320,88 +323,3 @@ class CassieFootstepEnv(VecEnv):
         dones = torch.maximum(self.terminated, self.time_outs)
         extras = {"time_outs": self.time_outs.clone(), "log": self._step_log(dones)}
         return self.get_observations(), self.rewards.clone(), dones, extras
-
-    def _step_log(self, dones: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Device-side per-step metrics (no host sync): term means and running error/fall rates."""
-        td = self._touchdown.float()
-        falls = self.terminated * (1.0 - self.time_outs)
-        s = self._log_state
-        s.mul_(_LOG_DECAY)
-        s[0] += (self._step_error * td).sum()
-        s[1] += td.sum()
-        s[2] += falls.sum()
-        s[3] += dones.sum()
-        means = self._terms.mean(dim=0)
-        log = {f"Reward/{name}": means[k] for k, name in enumerate(REWARD_TERMS)}
-        log["Metrics/step_error_m"] = s[0] / s[1].clamp(min=1e-6)
-        log["Metrics/fall_rate"] = s[2] / s[3].clamp(min=1e-6)
-        return log
-
-    # ------------------------------------------------------------------ statistics
-    def read_stats(self, clear: bool = True, reduce_ranks: bool = False) -> dict[str, float]:
-        """Episode counters since the last read (one host sync; call once per iteration, not per step).
-
-        ``reduce_ranks`` sums the counters over the processes of a torch.distributed group.
-        """
-        stats = self.buf.stats.numpy().astype(np.float64)
-        err = float(self.buf.step_error_sum.numpy()[0])
-        near_count, near_err = (float(x) for x in self.buf.near_cap.numpy())
-        if clear:
-            self.buf.stats.zero_()
-            self.buf.step_error_sum.zero_()
-            self.buf.near_cap.zero_()
-        if reduce_ranks:
-            packed = torch.tensor([*stats, err, near_count, near_err], dtype=torch.float64)
-            torch.distributed.all_reduce(packed)
-            stats, (err, near_count, near_err) = packed[:4].numpy(), packed[4:].tolist()
-        episodes, touchdowns = int(stats[STAT_EPISODES]), int(stats[STAT_TOUCHDOWNS])
-        return {
-            "episodes": episodes,
-            "falls": int(stats[STAT_FALLS]),
-            "unstable_resets": int(stats[STAT_UNSTABLE]),
-            "touchdowns": touchdowns,
-            "fall_rate": stats[STAT_FALLS] / episodes if episodes else float("nan"),
-            "step_error_mean": err / touchdowns if touchdowns else float("nan"),
-            "near_cap_touchdowns": int(near_count),
-            "near_cap_step_error_mean": near_err / near_count if near_count else float("nan"),
-        }
-
-    def set_command_length_max(self, length: float, band: float | None = None) -> None:
-        """Cap the length of sampled training commands (graph-safe: read on the device); commands
-        within ``band`` [m] below the cap count as near it in ``read_stats``."""
-        self.buf.command_length_max.fill_(float(length))
-        if band is not None:
-            self.buf.cap_band.fill_(float(band))
-
-    def set_constant_commands(self, commands: np.ndarray) -> None:
-        """Per-world (L, theta) of the constant mode (and the first command of every driven mode);
-        it takes effect at each world's next reset (call ``reset()`` to start over now)."""
-        self.buf.constant_cmd.assign(np.asarray(commands, dtype=np.float32).reshape(self.num_envs, 2))
-
-    def set_sequence_commands(self, table: np.ndarray) -> None:
-        """(N, 2 feet, S, 2) per-foot command tables of the sequence mode; the last entry repeats."""
-        table = np.asarray(table, dtype=np.float32)
-        full = np.repeat(table[:, :, -1:, :], self.buf.sequence_cmd.shape[2], axis=2)
-        s = min(table.shape[2], full.shape[2])
-        full[:, :, :s] = table[:, :, :s]
-        self.buf.sequence_cmd.assign(full)
-
-    def set_command_rules(self, gamma_modes, increments) -> None:
-        """Per-world gamma mode (names of config.GAMMA_MODES) and random_increment half-widths
-        (L [m], theta [rad]), so that one environment runs several test conditions at once."""
-        unknown = sorted(set(gamma_modes) - set(params.GAMMA_MODES))
-        if unknown:
-            raise ValueError(f"unknown gamma modes {unknown}; choose from {tuple(params.GAMMA_MODES)}")
-        if "learned" in gamma_modes and self.cfg.commands.clock_actions == 0:
-            raise ValueError("gamma mode learned needs an environment with commands.gamma_mode learned")
-        rules = np.array([params.GAMMA_MODES[m] for m in gamma_modes], dtype=np.int32).reshape(self.num_envs)
-        halves = np.asarray(increments, dtype=np.float32).reshape(self.num_envs, 2)
-        if (halves < 0).any():
-            raise ValueError("increment half-widths must be non-negative")
-        self.buf.gamma_rule.assign(rules)
-        self.buf.increment.assign(halves)
-
-    def set_external_gamma(self, gamma: np.ndarray, swing_ratio: np.ndarray | None = None) -> None:
-        self.buf.external_gamma.assign(np.asarray(gamma, dtype=np.float32).reshape(self.num_envs))
-        if swing_ratio is not None:
-            self.buf.external_ratio.assign(np.asarray(swing_ratio, dtype=np.float32).reshape(self.num_envs))

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import json
 import math
 import os
 import time
@@ -18,6 +17,8 @@ import time
 import torch
 from rsl_rl.models import RNNModel
 from rsl_rl.utils.logger import Logger
+
+from cassie_warp import jsonio
 
 
 class SyncFreeRNNModel(RNNModel):
@@ -166,6 +167,5 @@ class ProgressLogger(Logger):
                 self.writer.add_scalar("Metrics/unstable_resets", row["unstable_resets"], it)
             if self.log_dir is not None:
                 # JSON has no NaN: a quantity without evidence this iteration is null.
-                clean = {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in row.items()}
                 with open(os.path.join(self.log_dir, "metrics.jsonl"), "a") as f:
-                    f.write(json.dumps(clean, allow_nan=False) + "\n")
+                    f.write(jsonio.dumps(row) + "\n")

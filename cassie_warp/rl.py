@@ -3,13 +3,9 @@ checkpoints of another interface, per-iteration progress, and policy export."""
 
 from __future__ import annotations
 
-import contextlib
-import io
-import json
 import math
 import os
 import tempfile
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -18,7 +14,7 @@ import torch
 from rsl_rl.models import RNNModel
 from rsl_rl.runners import OnPolicyRunner
 
-from cassie_warp import robot, run_settings
+from cassie_warp import jsonio, robot, run_settings
 from cassie_warp.learner import ProgressLogger, SyncFreeRNNModel
 from cassie_warp.kernels.observations import NUM_CRITIC_OBS, NUM_POLICY_OBS
 
@@ -233,19 +229,8 @@ def atomic_write_bytes(path: str | os.PathLike, write) -> None:
             os.remove(tmp)
 
 
-def json_safe(obj):
-    """``obj`` with every non-finite float as None: JSON has no NaN, and null says "no value"."""
-    if isinstance(obj, dict):
-        return {k: json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_safe(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def atomic_write_json(path: str | os.PathLike, obj) -> None:
-    text = json.dumps(json_safe(obj), indent=2, default=str, allow_nan=False)
+    text = jsonio.dumps(obj, indent=2)
     atomic_write_bytes(path, lambda tmp: Path(tmp).write_text(text))
 
 

@@ -22,7 +22,6 @@ have no visual shape (the feet), which would otherwise be missing from the pictu
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,7 +31,7 @@ import torch
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, Vt
 
 import newton
-from cassie_warp import robot
+from cassie_warp import jsonio, robot
 from cassie_warp.config import EnvCfg, footstep_env_cfg
 from cassie_warp.render import MarkerStyle, error_color
 
@@ -271,7 +270,7 @@ def write_stage(
     layer = stage.GetRootLayer()
     info = {"policy_dt": rollout.policy_dt, "num_worlds": n, **(metadata or {})}
     # Layer metadata holds scalars and strings; lists would need a registered VtValue vector type.
-    info = {k: v if isinstance(v, (bool, int, float, str)) else json.dumps(v) for k, v in info.items()}
+    info = {k: v if isinstance(v, (bool, int, float, str)) else jsonio.dumps(v) for k, v in info.items()}
     layer.customLayerData = {"cassie_warp": info}
     root = UsdGeom.Xform.Define(stage, "/World")
     stage.SetDefaultPrim(root.GetPrim())

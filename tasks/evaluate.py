@@ -1,6 +1,6 @@
 """Evaluate a footstep policy with the paper's protocol, many worlds in parallel.
 
-    python tasks/evaluate.py --policy assets/policies/footstep_policy.pt --all --device cuda:0
+    python tasks/evaluate.py --policy assets/policies/wip/base_gpu/model.pt --all --device cuda:0
     python tasks/evaluate.py --policy runs/x/model_1499.pt --experiments sweep random --out results/x
     python tasks/evaluate.py --policy p.pt --experiments sweep --sweep.spacing 0.1 --reference-physics
     python tasks/evaluate.py --policy p.pt --report-only          # rebuild report.md from the JSON files
@@ -54,7 +54,8 @@ RUNNERS = {
 @dataclass
 class EvalArgs:
     policy: Path
-    """Policy file: a training checkpoint (model_*.pt), the TorchScript export (policy.pt) or ONNX."""
+    """Policy: a training checkpoint (model_*.pt), the TorchScript export (policy.pt), ONNX, or a run
+    folder (its newest checkpoint)."""
     out: Path | None = None
     """Output folder (default: results/<policy file name without its suffix>)."""
     device: str | None = None

@@ -1,16 +1,16 @@
 """Footstep planning over stepping stones with the TD2TD models.
 
     python tasks/plan.py train-state --data runs/td2td/data --out runs/td2td/state_model
-    python tasks/plan.py once --state-model runs/td2td/state_model/state_model.pt
+    python tasks/plan.py once --data runs/td2td/data --error-model runs/td2td/model/td2td_model.pt \
+        --state-model runs/td2td/state_model/state_model.pt
     python tasks/plan.py evaluate --policy runs/x/exported/policy.pt \
-        --error-model assets/td2td/td2td_model.pt --state-model assets/td2td/state_model.pt --out docs/planning
+        --error-model runs/td2td/model/td2td_model.pt --state-model runs/td2td/state_model/state_model.pt --out docs/planning
 
 See docs/planning.md.
 """
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -21,7 +21,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from cassie_warp import cli  # noqa: E402
+from cassie_warp import cli, jsonio  # noqa: E402
 from cassie_warp.planning.evaluate import PlanEvalCfg
 from cassie_warp.planning.once import PlanOnceCfg
 from cassie_warp.td2td.state_model import StateTrainCfg
@@ -72,7 +72,7 @@ def main(cmd) -> object:
 
         metrics = evaluate(cmd)
         result = {k: metrics[k] for k in ("moderate", "reachability_iou", "seconds")}
-    print(json.dumps(result, indent=2, default=str))
+    print(jsonio.dumps(result, indent=2))
     return result
 
 

@@ -226,8 +226,8 @@ def main(args: PlayArgs, started: float | None = None) -> dict:
     from cassie_warp.play.output import Video, Viewer
     from cassie_warp.play.scene import WorldScene, render_model
     from cassie_warp.render import RenderUnavailable
-    from cassie_warp.sim2sim.envs import make_env
-    from cassie_warp.sim2sim.mujoco_sim import MujocoOptions
+    from cassie_warp.env import CassieFootstepEnv
+    from cassie_warp.sim import MujocoOptions
 
     settings = EvalSettings(device=device, backend=backend, seed=args.seed)
     settings.clock_actions = int(getattr(policy, "num_actions", robot.NU)) - robot.NU
@@ -244,7 +244,7 @@ def main(args: PlayArgs, started: float | None = None) -> dict:
         # contend with MuJoCo's (a policy step four times slower on two cores).
         torch.set_num_threads(1)
     options = MujocoOptions(threads=min(args.worlds, os.cpu_count() or 1))
-    env = make_env(backend, cfg, device=device, options=options if backend == "mujoco" else None)
+    env = CassieFootstepEnv(cfg, device=device, backend=backend, options=options)
     plan.apply(env)
     scene = WorldScene(render_model(env.cfg.sim), args.worlds, args.spacing)
     stride = round(1.0 / policy_dt) // args.fps

@@ -12,7 +12,6 @@ See docs/td2td.md.
 
 from __future__ import annotations
 
-import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +23,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from cassie_warp import cli
+from cassie_warp import cli, jsonio
 from cassie_warp.td2td.assets import PackageCfg
 from cassie_warp.td2td.collect import CollectCfg
 from cassie_warp.td2td.evaluate import EvalCfg
@@ -98,7 +97,7 @@ def main(cmd) -> object:
 
         record = package(cmd)
         result = {"out": str(cmd.out), "sample_states": record["sample_states"]}
-    print(json.dumps(result, indent=2, default=str))
+    print(jsonio.dumps(result, indent=2))
     return result
 
 

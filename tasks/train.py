@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -23,7 +22,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from cassie_warp import cli, run_settings  # noqa: E402
+from cassie_warp import cli, jsonio, run_settings  # noqa: E402
 from cassie_warp.config import EnvCfg, footstep_env_cfg  # noqa: E402
 from cassie_warp.rl import CheckpointError, CurriculumCfg, PPOCfg, atomic_write_json, newest_checkpoint  # noqa: E402
 
@@ -220,8 +219,8 @@ def main(args: TrainArgs) -> Path:
     import torch
 
     from cassie_warp.rl import CassieRunner
-    from cassie_warp.sim2sim.envs import make_env, torch_threads_beside
-    from cassie_warp.sim2sim.mujoco_sim import MujocoOptions
+    from cassie_warp.env import CassieFootstepEnv
+    from cassie_warp.sim import MujocoOptions, torch_threads_beside
 
     rank, _, world_size = distributed_rank()
     torch.manual_seed(args.seed + rank)
@@ -230,7 +229,7 @@ def main(args: TrainArgs) -> Path:
         run_dir.mkdir(parents=True, exist_ok=True)
     if not args.device.startswith("cuda"):
         torch.set_num_threads(args.torch_threads or torch_threads_beside(args.threads))
-    env = make_env(args.backend, args.env, device=args.device, options=MujocoOptions(threads=args.threads))
+    env = CassieFootstepEnv(args.env, device=args.device, backend=args.backend, options=MujocoOptions(threads=args.threads))
     with cli.library_prints(args.verbose):
         runner = CassieRunner(
             env, args.ppo, log_dir=str(run_dir), device=args.device, verbose=args.verbose, curriculum=args.curriculum
@@ -288,7 +287,7 @@ def main(args: TrainArgs) -> Path:
         "exported": {k: str(v) for k, v in paths.items()},
     }
     atomic_write_json(run_dir / "summary.json", summary)
-    print(json.dumps(summary, indent=2))
+    print(jsonio.dumps(summary, indent=2))
     return checkpoint
 
 

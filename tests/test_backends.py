@@ -11,8 +11,8 @@ from helpers import load_script
 from cassie_warp.config import footstep_env_cfg
 from cassie_warp.policy import load_policy
 from cassie_warp.rl import read_checkpoint
-from cassie_warp.sim2sim.envs import MujocoFootstepEnv, make_env
-from cassie_warp.sim2sim.mujoco_sim import MujocoOptions
+from cassie_warp.env import CassieFootstepEnv
+from cassie_warp.sim import MujocoOptions
 
 REPO = Path(__file__).resolve().parents[1]
 train = load_script("train_task", REPO / "tasks" / "train.py")
@@ -69,7 +69,7 @@ def test_checkpoint_resumes_on_the_other_backend(trained, tmp_path, written, res
 def test_a_checkpoint_acts_on_either_backend(trained, written):
     policy = load_policy(trained[written])
     for backend in BACKENDS:
-        env = make_env(backend, footstep_env_cfg(play=True, num_envs=2), device="cpu")
+        env = CassieFootstepEnv(footstep_env_cfg(play=True, num_envs=2), device="cpu", backend=backend)
         policy.reset(2)
         obs = env.get_observations()["policy"]
         for _ in range(3):
@@ -82,7 +82,7 @@ def test_thread_count_changes_speed_not_trajectories():
     # Each world is stepped whole by one thread, so the pool's size cannot change any result.
     runs = []
     for threads in (1, 2):
-        env = MujocoFootstepEnv(footstep_env_cfg(num_envs=3), MujocoOptions(threads=threads))
+        env = CassieFootstepEnv(footstep_env_cfg(num_envs=3), backend="mujoco", options=MujocoOptions(threads=threads))
         assert env.sim.batch.nthread == threads
         gen = torch.Generator().manual_seed(0)
         obs = []

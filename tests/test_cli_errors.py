@@ -11,7 +11,7 @@ from helpers import load_script
 
 from cassie_warp import cli
 from cassie_warp.sim import CassieSim
-from cassie_warp.sim2sim.mujoco_sim import MujocoCassieSim
+from cassie_warp.sim import MujocoCassieSim
 
 REPO = Path(__file__).resolve().parents[1]
 train = load_script("train_task", REPO / "tasks" / "train.py")
@@ -116,10 +116,17 @@ def test_td2td(capsys, files, tmp_path, argv, expected):
         (["--policy", "{missing}"], "policy file not found"),
         (["--policy", "{foreign}"], "cannot use policy file"),
         (["--policy", "{good}", "--timestep", "-1"], "timestep must be positive"),
+        (["--policy", "{empty}"], "is a folder without a policy"),
+        (["--policy", "{good}", "--tests", "constant,walk"], "--tests expects a subset of"),
+        (["--policy", "{good}", "--constant", "0.3"], "--constant expects L:theta_deg items"),
+        (["--policy", "{good}", "--sweep", "gravity=1"], "--sweep expects PARAM=v1,v2,..."),
+        (["--policy", "{good}", "--sweep", "iterations=many"], "'many' is no value of iterations"),
+        (["--policy", "{good}", "--duration", "0"], "--duration must be positive"),
     ],
 )
 def test_sim2sim(capsys, files, tmp_path, argv, expected):
-    argv = [a.format(**files) for a in argv] + ["--out", str(tmp_path / "report"), "--newton-device", "cpu"]
+    argv = [a.format(**files, empty=tmp_path) for a in argv]
+    argv += ["--out", str(tmp_path / "report"), "--newton-device", "cpu"]
     # sim2sim hands its exit status back as a value; cli.run is inside.
     assert sim2sim.main(argv) == 2
     err = capsys.readouterr().err.strip()

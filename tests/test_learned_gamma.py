@@ -17,14 +17,14 @@ from cassie_warp.evaluation.report import write_report
 from cassie_warp.evaluation.runner import EvalSettings
 from cassie_warp.kernels.commands import unsquash
 from cassie_warp.rl import read_checkpoint
-from cassie_warp.sim2sim.envs import make_env
+from cassie_warp.env import CassieFootstepEnv
 
 REPO = Path(__file__).resolve().parents[1]
 train = load_script("train_task", REPO / "tasks" / "train.py")
 
 
 def rollout(cfg, clock_actions: list[float], steps: int = 40) -> list[dict]:
-    env = make_env("mujoco", cfg, device="cpu")
+    env = CassieFootstepEnv(cfg, backend="mujoco")
     g = torch.Generator().manual_seed(0)
     rows = []
     for _ in range(steps):
@@ -73,8 +73,8 @@ def test_pinned_to_gamma_one_reproduces_the_fixed_gamma_task(learn_ratio, mode):
 
 
 def test_actions_and_rules_of_the_other_task_are_refused():
-    base = make_env("mujoco", footstep_env_cfg(play=True, num_envs=2), device="cpu")
-    variant = make_env("mujoco", footstep_env_cfg(play=True, num_envs=2, learned_gamma=True), device="cpu")
+    base = CassieFootstepEnv(footstep_env_cfg(play=True, num_envs=2), backend="mujoco")
+    variant = CassieFootstepEnv(footstep_env_cfg(play=True, num_envs=2, learned_gamma=True), backend="mujoco")
     assert (base.num_actions, variant.num_actions) == (10, 11)
     with pytest.raises(ValueError, match="takes 11"):
         variant.step(torch.zeros(2, 10))
@@ -160,6 +160,7 @@ def test_sim2sim_walks_a_learned_gamma_policy_in_both_simulators(learned_checkpo
     argv = ["--policy", str(learned_checkpoint), "--out", str(out), "--duration", "1", "--warmup", "0"]
     argv += ["--tests", "constant", "--constant", "0.3:0", "--newton-device", "cpu", "--newton-physics", "training"]
     argv += ["--max-fall-rate", "1", "--max-gap", "1", "--max-push-fall-gap", "1"]
-    assert sim2sim.main(argv) == 0
+    # Every check passes; one second of one command is not the full gate.
+    assert sim2sim.main(argv) == sim2sim.INCOMPLETE
     report = json.loads(out.with_suffix(".json").read_text())
     assert set(report["newton"]) == set(report["mujoco"]) == {"constant"}

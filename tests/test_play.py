@@ -21,7 +21,7 @@ from cassie_warp.play.footsteps import FootstepLog, Touchdown
 from cassie_warp.play.scene import PENDING_RGBA, WorldScene, render_model
 from cassie_warp.render import error_color, ffmpeg_executable, pick_gl_backend
 from cassie_warp.sim import CassieSim
-from cassie_warp.sim2sim.mujoco_sim import MujocoCassieSim
+from cassie_warp.sim import MujocoCassieSim
 
 REPO = Path(__file__).resolve().parents[1]
 play = load_script("play_task", REPO / "tasks" / "play.py")

@@ -210,3 +210,26 @@ def test_a_resumed_run_keeps_its_settings_unless_told(trained, tmp_path, capsys)
 def test_one_option_per_setting(flag, instead):
     with pytest.raises(SystemExit, match=instead):
         train.parse_args([flag, "3"])
+
+
+SNAPSHOT = REPO / "assets" / "policies" / "wip" / "base_gpu" / "model.pt"
+
+
+@pytest.mark.skipif(not SNAPSHOT.is_file(), reason="no committed base snapshot")
+def test_the_committed_snapshot_still_resumes_and_acts(tmp_path):
+    """The snapshot written before the simulators moved into cassie_warp.sim: its settings, its
+    sample count and its policy are usable as they are."""
+    from cassie_warp.env import CassieFootstepEnv
+    from cassie_warp.config import footstep_env_cfg
+
+    args = train.parse_args(["--resume", str(SNAPSHOT), "--run-dir", str(tmp_path), "--device", "cpu"])
+    assert args.num_envs == 4096 and args.env.sim.physics_dt == pytest.approx(0.00125)
+    assert read_checkpoint(SNAPSHOT)["infos"]["samples"] == 75_534_336
+    policy = load_policy(SNAPSHOT)
+    for backend in ("newton", "mujoco"):
+        env = CassieFootstepEnv(footstep_env_cfg(play=True, num_envs=2), device="cpu", backend=backend)
+        policy.reset(2)
+        obs = env.get_observations()["policy"]
+        for _ in range(2):
+            obs = env.step(policy.act(obs))[0]["policy"]
+        assert torch.isfinite(obs).all(), backend

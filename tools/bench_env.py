@@ -16,7 +16,6 @@ choose the world count and threads (docs/cpu_training.md).
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import sys
@@ -27,7 +26,7 @@ from typing import Literal
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cassie_warp import cli  # noqa: E402
+from cassie_warp import cli, jsonio  # noqa: E402
 
 
 @dataclass
@@ -107,10 +106,10 @@ def measure(args: Args, n: int, threads: int) -> dict:
     import torch
     import warp as wp
 
-    from cassie_warp.sim2sim.envs import make_env, torch_threads_beside
-    from cassie_warp.sim2sim.mujoco_sim import MujocoOptions
+    from cassie_warp.env import CassieFootstepEnv
+    from cassie_warp.sim import MujocoOptions, torch_threads_beside
 
-    env = make_env(args.backend, env_cfg(args, n), device=args.device, options=MujocoOptions(threads=threads))
+    env = CassieFootstepEnv(env_cfg(args, n), device=args.device, backend=args.backend, options=MujocoOptions(threads=threads))
     if args.backend == "mujoco":
         torch.set_num_threads(torch_threads_beside(env.sim.batch.nthread))
     actions = torch.zeros(n, env.num_actions, device=env.device)
@@ -189,7 +188,7 @@ def main(args: Args) -> dict:
             line += f" {r['training_samples_per_s']:,.0f} | {100 * r['learner_share']:.0f} % |"
         print(line)
     if args.out is not None:
-        Path(args.out).write_text(json.dumps(result, indent=2))
+        Path(args.out).write_text(jsonio.dumps(result, indent=2))
     return result
 
 

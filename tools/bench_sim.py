@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import importlib.metadata
-import json
 import os
 import platform
 import statistics
@@ -34,7 +33,7 @@ import mujoco.rollout
 import numpy as np
 import warp as wp
 
-from cassie_warp import cli, robot
+from cassie_warp import cli, jsonio, robot
 from cassie_warp.sim import CassieSim, SimCfg
 
 INTEGRATORS = {
@@ -282,8 +281,7 @@ def main(argv: list[str] | None = None) -> dict:
     print("\n" + table(results))
     out = dict(settings=settings, environment=env, results=results)
     if args.out:
-        with open(args.out, "w") as f:
-            json.dump(out, f, indent=1)
+        Path(args.out).write_text(jsonio.dumps(out, indent=1))
         print(f"\nwrote {args.out}")
     return out
 

@@ -11,7 +11,6 @@ strictly between, for the configured bounds and for the training range [0.9, 1.3
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
@@ -100,7 +99,9 @@ def main(argv=None) -> dict:
                 f"p5/50/95 {row['percentiles_5_50_95']}"
             )
     if args.out is not None:
-        args.out.write_text(json.dumps(result, indent=2))
+        from cassie_warp import jsonio
+
+        args.out.write_text(jsonio.dumps(result, indent=2))
     return result
 
 

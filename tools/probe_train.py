@@ -10,7 +10,6 @@ timed iterations and the policy steps per second, so that ratios come from one r
 
 from __future__ import annotations
 
-import json
 import statistics
 import sys
 import tempfile
@@ -76,8 +75,9 @@ def main(args: Args) -> list[dict]:
     import torch
 
     from cassie_warp.config import footstep_env_cfg
-    from cassie_warp.rl import CassieRunner, PPOCfg, json_safe
-    from cassie_warp.sim2sim.envs import make_env
+    from cassie_warp import jsonio
+    from cassie_warp.rl import CassieRunner, PPOCfg
+    from cassie_warp.env import CassieFootstepEnv
 
     gpu = torch.cuda.get_device_name(args.device) if args.device.startswith("cuda") else None
     rows = []
@@ -88,7 +88,7 @@ def main(args: Args) -> list[dict]:
         with cli.checked():
             cfg.validate()
         t0 = time.time()
-        env = make_env(args.backend, cfg, device=args.device)
+        env = CassieFootstepEnv(cfg, device=args.device, backend=args.backend)
         build_s = time.time() - t0
         for name in args.variants:
             ppo = replace(PPOCfg(), **vars(VARIANTS[name]))
@@ -129,7 +129,7 @@ def main(args: Args) -> list[dict]:
             if args.out is not None:
                 args.out.parent.mkdir(parents=True, exist_ok=True)
                 with open(args.out, "a") as f:
-                    f.write(json.dumps(json_safe(row), allow_nan=False) + "\n")
+                    f.write(jsonio.dumps(row) + "\n")
         del env
     return rows
 

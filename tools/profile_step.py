@@ -11,7 +11,6 @@ give the environment's overhead as the graph runs it.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -87,7 +86,9 @@ def main(argv=None) -> dict:
         print(f"{k:45s} {v * 1e3:9.3f} ms" if "share" not in k else f"{k:45s} {v:9.3f}")
     result = {"gpu": gpu, "worlds": args.worlds, "substeps": substeps, "seconds": rows}
     if args.out is not None:
-        args.out.write_text(json.dumps(result, indent=2))
+        from cassie_warp import jsonio
+
+        args.out.write_text(jsonio.dumps(result, indent=2))
     return result
 
 

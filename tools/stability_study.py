@@ -16,7 +16,6 @@ timestep. ``--torque-delay`` replaces the randomized delay range (equal bounds h
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -32,14 +31,14 @@ def run(args, physics_dt: float) -> dict:
 
     from cassie_warp.config import footstep_env_cfg
     from cassie_warp.policy import load_policy
-    from cassie_warp.sim2sim.envs import make_env
+    from cassie_warp.env import CassieFootstepEnv
 
     cfg = footstep_env_cfg(num_envs=args.worlds)
     cfg.seed = args.seed
     cfg.sim.physics_dt = physics_dt
     if args.torque_delay is not None:
         cfg.randomization.torque_delay = tuple(args.torque_delay)
-    env = make_env(args.backend, cfg, device=args.device)
+    env = CassieFootstepEnv(cfg, device=args.device, backend=args.backend)
     policy = None
     if args.policy is not None:
         policy = load_policy(args.policy, device=env.device)
@@ -126,7 +125,9 @@ def main(argv=None) -> list[dict]:
         )
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "rows": rows}, indent=2))
+        from cassie_warp import jsonio
+
+        args.out.write_text(jsonio.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "rows": rows}, indent=2))
     return rows
 
 

@@ -21,14 +21,14 @@ randomization used in training).
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from dataclasses import asdict, dataclass, replace
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from cassie_warp import robot
+from cassie_warp import jsonio, robot
 from cassie_warp.mjcf.build import MODEL_XML, test_stand_xml
 
 POLICY_DT = 0.025
@@ -356,8 +356,8 @@ def main(argv: list[str] | None = None) -> dict:
         results["newton_duration"] = newton_duration
         print("\n" + newton_table(results["newton"]))
     if args.out:
-        with open(args.out, "w") as f:
-            json.dump(results, f, indent=1)
+        # A diverged case's deviations are infinite: null in the file, beside its "finite": false.
+        Path(args.out).write_text(jsonio.dumps(results, indent=1))
         print(f"\nwrote {args.out}")
     return results
 

@@ -10,11 +10,11 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import numpy as np
 
 from cassie_warp import robot
+from cassie_warp.jsonio import finite
 from cassie_warp.evaluation.protocol import TOUCHDOWN_MEASUREMENT
-from cassie_warp.evaluation.runner import EvalSettings, device_info, physics_info
+from cassie_warp.evaluation.runner import EvalSettings, Progress, device_info, physics_info
 
 _REPO = Path(__file__).resolve().parents[2]
 
@@ -40,22 +40,6 @@ def _versions() -> dict:
         "torch": torch.__version__,
         "python": sys.version.split()[0],
     }
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, np.generic):
-        return _jsonable(x.item())
-    if isinstance(x, float) and not np.isfinite(x):
-        return None
-    if isinstance(x, Path):
-        return str(x)
-    return x
 
 
 def _is_flat(x) -> bool:
@@ -87,7 +71,10 @@ class Context:
     out_dir: Path
     policy: object = None
     verbose: bool = False
-    """Print progress lines (long experiments run several environments in turn)."""
+    """Print progress lines: each experiment's result, and a status line every few seconds while
+    it runs (off: quiet)."""
+    progress_every_s: float = 5.0
+    """Seconds between the status lines of a running experiment."""
     sha256: str = ""
     written: dict = field(default_factory=dict)
 
@@ -106,6 +93,10 @@ class Context:
     def log(self, message: str) -> None:
         if self.verbose:
             print(message, flush=True)
+
+    def progress(self, label: str) -> Progress | None:
+        """What ``rollout`` reports through while ``label`` runs; None when quiet."""
+        return Progress(f"  {label}", self.log, self.progress_every_s) if self.verbose else None
 
     def meta(self, name: str, env, wall_s: float, **extra) -> dict:
         """Provenance of one experiment's result."""
@@ -141,7 +132,7 @@ class Context:
             payload.setdefault("plot", paths["png"].name)
             figure.savefig(paths["png"], dpi=150, bbox_inches="tight")
             plt.close(figure)
-        text = dumps(_jsonable(payload)) + "\n"
+        text = dumps(finite(payload)) + "\n"
         atomic_write_bytes(paths["json"], lambda tmp: _write_readable(tmp, text))
         self.written[name] = paths
         return paths

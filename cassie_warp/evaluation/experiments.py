@@ -54,7 +54,9 @@ def window(td: Touchdowns, first_index: int, skip: int, take: int) -> np.ndarray
     return keep
 
 
-def walk_constant(ctx: Context, commands, ramp_steps: int, settle: int, steps: int, prepare=None, **env_kw):
+def walk_constant(
+    ctx: Context, commands, ramp_steps: int, settle: int, steps: int, prepare=None, label: str = "walk", **env_kw
+):
     """Walk every world to its own constant command through a ramp and keep ``steps`` consecutive
     touchdowns after ``settle`` more at the full command. Returns the environment, the rollout,
     the kept touchdowns and their same-side step lengths."""
@@ -69,7 +71,10 @@ def walk_constant(ctx: Context, commands, ramp_steps: int, settle: int, steps: i
     if prepare is not None:
         prepare(env)
     env.reset()
-    roll = rollout(env, ctx.policy, min_touchdowns=2 * per_foot, max_steps=max_steps, chunk=ctx.settings.sync_every)
+    roll = rollout(
+        env, ctx.policy, min_touchdowns=2 * per_foot, max_steps=max_steps, chunk=ctx.settings.sync_every,
+        progress=ctx.progress(label),
+    )  # fmt: skip
     td = roll.touchdowns
     lengths = td.same_side_length()
     keep = window(td, first, settle, steps)
@@ -114,7 +119,7 @@ def run_sweep(ctx: Context, cfg: SweepCfg) -> dict:
     xs, ys = grid_axes(cfg.x_min, cfg.x_max, cfg.y_max, cfg.spacing)
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
     commands = polar(gx.ravel(), gy.ravel())
-    env, roll, td, _ = walk_constant(ctx, commands, cfg.ramp_steps, cfg.settle, cfg.steps)
+    env, roll, td, _ = walk_constant(ctx, commands, cfg.ramp_steps, cfg.settle, cfg.steps, label="sweep")
     n = len(commands)
     count = np.bincount(td.world, minlength=n)
     mean = np.bincount(td.world, weights=td.error, minlength=n) / np.maximum(count, 1)
@@ -227,7 +232,10 @@ def run_random(ctx: Context, cfg: RandomCfg) -> dict:
     env.set_command_rules(gammas, widths)
     env.set_constant_commands(np.tile([cfg.initial_length, 0.0], (n, 1)))
     env.reset()
-    roll = rollout(env, ctx.policy, min_touchdowns=need, max_steps=max_steps, chunk=ctx.settings.sync_every)
+    roll = rollout(
+        env, ctx.policy, min_touchdowns=need, max_steps=max_steps, chunk=ctx.settings.sync_every,
+        progress=ctx.progress("random"),
+    )  # fmt: skip
     td_all = roll.touchdowns.select(window(roll.touchdowns, 0, cfg.settle, cfg.footsteps))
     tests, table = [], {}
     for k, (gamma_mode, r) in enumerate(conditions):

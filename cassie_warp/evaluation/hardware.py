@@ -43,7 +43,7 @@ def run_constant(ctx: Context, cfg: ConstantCfg) -> dict:
     t0 = time.perf_counter()
     lengths = np.repeat(np.asarray(cfg.lengths, dtype=float), cfg.repeats)
     commands = np.stack([lengths, np.zeros_like(lengths)], axis=1)
-    env, roll, td, measured = walk_constant(ctx, commands, cfg.ramp_steps, cfg.settle, cfg.steps)
+    env, roll, td, measured = walk_constant(ctx, commands, cfg.ramp_steps, cfg.settle, cfg.steps, label="constant")
     rows = []
     for k, target in enumerate(cfg.lengths):
         mask = (td.world // cfg.repeats) == k
@@ -73,7 +73,7 @@ def run_constant(ctx: Context, cfg: ConstantCfg) -> dict:
 
 
 # ---------------------------------------------------------------------- scheduled steps
-def run_schedules(ctx: Context, schedules: list, lead_in: int, tail: int):
+def run_schedules(ctx: Context, schedules: list, lead_in: int, tail: int, label: str = "schedules"):
     """Roll out one world per (foot, command) step list; each world's steps land on consecutive
     touchdowns after ``lead_in`` cycles in place, followed by stepping in place."""
     built = [step_schedule(s, lead_in) for s in schedules]
@@ -87,7 +87,10 @@ def run_schedules(ctx: Context, schedules: list, lead_in: int, tail: int):
     env.set_sequence_commands(tables)
     env.set_constant_commands(np.zeros((len(built), 2)))
     env.reset()
-    roll = rollout(env, ctx.policy, min_touchdowns=need, max_steps=max_steps, chunk=ctx.settings.sync_every)
+    roll = rollout(
+        env, ctx.policy, min_touchdowns=need, max_steps=max_steps, chunk=ctx.settings.sync_every,
+        progress=ctx.progress(label),
+    )  # fmt: skip
     return env, roll, [s for _, s in built]
 
 
@@ -130,7 +133,7 @@ def _previous_position(td: Touchdowns, mask: np.ndarray) -> np.ndarray:
 def run_sequence(ctx: Context, cfg: SequenceCfg) -> dict:
     t0 = time.perf_counter()
     steps = paper_sequence_steps(cfg.left, cfg.right)
-    env, roll, slot_lists = run_schedules(ctx, [steps] * cfg.repeats, cfg.lead_in, cfg.tail)
+    env, roll, slot_lists = run_schedules(ctx, [steps] * cfg.repeats, cfg.lead_in, cfg.tail, "sequence")
     slots, td = slot_lists[0], roll.touchdowns
     lengths, slot = td.same_side_length(), slot_of(td)
     rows = []
@@ -202,7 +205,7 @@ def run_maneuvers(ctx: Context, cfg: ManeuverCfg) -> dict:
         (d, c, r) for d in maneuver_directions(cfg.directions) for c in cfg.step_counts for r in range(cfg.repeats)
     ]
     schedules = [maneuver_steps(d, cfg.length, c) for d, c, _ in trials]
-    env, roll, slot_lists = run_schedules(ctx, schedules, cfg.lead_in, cfg.tail)
+    env, roll, slot_lists = run_schedules(ctx, schedules, cfg.lead_in, cfg.tail, "maneuvers")
     td = roll.touchdowns
     slot = slot_of(td)
     rows, offsets = [], {c: ([], [], []) for c in cfg.step_counts}

@@ -64,8 +64,9 @@ def run_push(ctx: Context, cfg: PushCfg) -> dict:
             applied[hit] = (env.sim.qvel.numpy()[:, :2] - before)[hit]
 
     roll = rollout(
-        env, ctx.policy, min_steps=max_steps, max_steps=max_steps, before_step=push, chunk=ctx.settings.sync_every
-    )
+        env, ctx.policy, min_steps=max_steps, max_steps=max_steps, before_step=push, chunk=ctx.settings.sync_every,
+        progress=ctx.progress("push"),
+    )  # fmt: skip
     fs = roll.fall_step
     before = (fs >= 0) & (fs < push_step)
     survived = (fs < 0) | (fs > push_step + observe)
@@ -152,6 +153,7 @@ def run_terrain(ctx: Context, cfg: TerrainCfg) -> dict:
         cfg.settle,
         cfg.steps,
         prepare=prepare,
+        label="terrain",
         sim_terrain_tiles=cfg.tiles,
         sim_terrain_tile_size=cfg.tile_size,
         sim_nconmax=cfg.contacts_per_world,

@@ -73,10 +73,10 @@ def make_env_cfg(settings: EvalSettings, num_envs: int, max_steps: int, **comman
 
 
 def make_env(settings: EvalSettings, num_envs: int, max_steps: int, **commands):
-    from cassie_warp.sim2sim.envs import make_env as make_backend_env
+    from cassie_warp.env import CassieFootstepEnv
 
     cfg = make_env_cfg(settings, num_envs, max_steps, **commands)
-    return make_backend_env(settings.backend, cfg, device=settings.device)
+    return CassieFootstepEnv(cfg, device=settings.device, backend=settings.backend)
 
 
 _FIELDS = ("world", "foot", "step", "index", "command", "target", "position", "error", "heading", "gamma")
@@ -255,6 +255,29 @@ class _Recorder:
         return td.select(td.step < limit[td.world])
 
 
+@dataclass
+class Progress:
+    """How a rollout reports how far it is: one line through ``write`` every ``every_s`` seconds."""
+
+    label: str
+    """What runs (the experiment's name), at the start of each line."""
+    write: Callable[[str], None] = print
+    every_s: float = 5.0
+
+
+def _status(rec: _Recorder, count: torch.Tensor, steps: int, max_steps: int, min_touchdowns: int, wall: float) -> str:
+    fell = rec.fall_step >= 0
+    if rec.fill:
+        # Falls since the last flush are still in the device-side history.
+        fell = fell | (rec.hist["fall"][: rec.fill] > 0).any(dim=0).cpu().numpy()
+    n = len(fell)
+    text = f"step {steps} of {'at most ' if min_touchdowns else ''}{max_steps}, {steps / max(wall, 1e-9):.1f} steps/s"
+    if min_touchdowns:
+        done = (count.sum(dim=1).cpu().numpy() >= min_touchdowns) | fell
+        text += f", {int(done.sum())}/{n} worlds done ({min_touchdowns} touchdowns or a fall)"
+    return text + f", {int(fell.sum())}/{n} fell, {wall:.0f} s"
+
+
 def rollout(
     env,
     policy,
@@ -264,14 +287,15 @@ def rollout(
     max_steps: int,
     before_step: Callable[[int], None] | None = None,
     chunk: int = 64,
+    progress: Progress | None = None,
 ) -> Rollout:
     """Run ``policy`` from the environment's current (freshly reset) state until every world has
     ``min_touchdowns`` touchdowns (both feet together) or has fallen, and at least ``min_steps``
     policy steps have run; never more than ``max_steps``. ``before_step(t)`` runs on the host before
-    step ``t`` (pushes)."""
+    step ``t`` (pushes). With ``progress``, a status line every ``progress.every_s`` seconds."""
     import warp as wp
 
-    t0 = time.perf_counter()
+    t0 = last_line = time.perf_counter()
     n = env.num_envs
     rec = _Recorder(env, chunk)
     count = rec.views["index"]
@@ -291,6 +315,11 @@ def rollout(
             flushed = rec.after_step(dones * (1.0 - extras["time_outs"]))
             policy.reset_done(dones)
             steps = t + 1
+            # The clock is read every step, the device only when a line is due.
+            if progress is not None and time.perf_counter() - last_line >= progress.every_s:
+                last_line = time.perf_counter()
+                status = _status(rec, count, steps, max_steps, min_touchdowns, last_line - t0)
+                progress.write(f"{progress.label}: {status}")
             if flushed or steps == max_steps:
                 rec.flush()
                 if steps >= min_steps:

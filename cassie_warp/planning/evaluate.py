@@ -26,9 +26,10 @@ class PlanEvalCfg:
     policy: Path
     """The walking policy (training checkpoint or exported/policy.pt)."""
     error_model: Path = Path("assets/td2td/td2td_model.pt")
-    """The TD2TD error map."""
+    """The TD2TD error map (the default is where `tasks/td2td.py package` writes it, not committed yet)."""
     state_model: Path | None = Path("assets/td2td/state_model.pt")
-    """The TD2TD state model (None: the planner looks one step ahead and the IoU is skipped)."""
+    """The TD2TD state model (None: the planner looks one step ahead and the IoU is skipped).
+    Nothing writes the default: pass the state_model.pt of `tasks/plan.py train-state`."""
     out: Path = Path("runs/planning/eval")
     """Where metrics.json, table.md and the figures go."""
     densities: tuple[float, ...] = (0.6, 0.8, 1.0)
@@ -57,6 +58,8 @@ class PlanEvalCfg:
     """The walkers' touchdown at which the IoU's sequences start (the collection's)."""
     seed: int = 0
     """Seed of the fields (world w of condition c: seed + c, world w) and of the IoU run."""
+    quiet: bool = False
+    """No progress lines (by default one on stderr every few seconds and after each crossing run)."""
 
 
 def controller(name: str, model, cfg: PlanEvalCfg, stones: StoneFieldCfg):
@@ -70,7 +73,8 @@ def controller(name: str, model, cfg: PlanEvalCfg, stones: StoneFieldCfg):
 
 
 def evaluate(cfg: PlanEvalCfg) -> dict:
-    from cassie_warp.planning.execute import cross, make_stone_env
+    from cassie_warp import jsonio
+    from cassie_warp.planning.execute import StatusLine, cross, make_stone_env, outcome_text
     from cassie_warp.planning.models import LearnedStepModel
     from cassie_warp.planning.plots import field_figure, success_figure
     from cassie_warp.policy import load_policy
@@ -94,7 +98,9 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
         policy = load_policy(cfg.policy, device=env.device)
         for name in cfg.controllers:
             ctl = controller(name, model, cfg, stones)
-            result = cross(env, policy, fields, ctl, cfg.crossing, max_steps)
+            status = StatusLine(f"planning: gap {gap:g} m ({gi + 1} of {len(cfg.gaps)}), {name}", cfg.quiet)
+            result = cross(env, policy, fields, ctl, cfg.crossing, max_steps, status)
+            status(f"done: {outcome_text(result.outcome)}")
             for di, d in enumerate(cfg.densities):
                 worlds = np.arange(di * cfg.fields, (di + 1) * cfg.fields)
                 o = result.outcome[worlds]
@@ -118,19 +124,17 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
     if cfg.reach_states > 0 and model.state_model is not None:
         from cassie_warp.planning.sim_reach import SimReachCfg, reach_iou
 
-        reach = reach_iou(
-            model,
-            SimReachCfg(
-                policy=cfg.policy,
-                states=cfg.reach_states,
-                sequences=cfg.reach_sequences,
-                threshold=cfg.planner.threshold,
-                seed=cfg.seed,
-                switch_touchdown=cfg.reach_switch_touchdown,
-                cycle_steps=cfg.crossing.cycle_steps,
-                device=cfg.crossing.device,
-            ),
+        reach_cfg = SimReachCfg(
+            policy=cfg.policy,
+            states=cfg.reach_states,
+            sequences=cfg.reach_sequences,
+            threshold=cfg.planner.threshold,
+            seed=cfg.seed,
+            switch_touchdown=cfg.reach_switch_touchdown,
+            cycle_steps=cfg.crossing.cycle_steps,
+            device=cfg.crossing.device,
         )
+        reach = reach_iou(model, reach_cfg, StatusLine("planning: reachability IoU", cfg.quiet))
     metrics = {
         "rows": rows,
         "moderate": _moderate(rows, cfg.moderate),
@@ -138,7 +142,7 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
         "seconds": round(time.time() - t0, 1),
         "config": json.loads(json.dumps(asdict(cfg), default=str)),
     }
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    jsonio.write(out / "metrics.json", metrics)
     (out / "table.md").write_text(table(rows, cfg.controllers, reach))
     return metrics
 

@@ -14,6 +14,8 @@ the plan's first command), ``StraightController`` (fixed-length steps straight a
 
 from __future__ import annotations
 
+import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -174,8 +176,42 @@ class CrossingResult:
         return float(np.mean(o == SUCCESS)) if len(o) else float("nan")
 
 
-def cross(env, policy, fields: list[StoneField], controller, cfg: CrossingCfg, max_steps: int) -> CrossingResult:
-    """Every world walks its field with ``controller``; see the module docstring."""
+class StatusLine:
+    """Progress lines on stderr (stdout keeps the result), each starting with ``label``; ``due()``
+    says when the next periodic one is, every ``every_s`` seconds. Quiet: none at all."""
+
+    def __init__(self, label: str, quiet: bool = False, every_s: float = 5.0):
+        self.label, self.quiet, self.every_s = label, quiet, every_s
+        self.t0 = self.last = time.perf_counter()
+
+    def due(self) -> bool:
+        return not self.quiet and time.perf_counter() - self.last >= self.every_s
+
+    def __call__(self, text: str) -> None:
+        if self.quiet:
+            return
+        self.last = time.perf_counter()
+        print(f"{self.label}: {text}, {self.last - self.t0:.0f} s", file=sys.stderr, flush=True)
+
+
+def outcome_text(outcome: np.ndarray) -> str:
+    """How many worlds crossed, fell, stepped off or ran out of touchdowns, and how many still walk."""
+    counts = [f"{int(np.sum(outcome == k))} {v.replace('_', ' ')}" for k, v in OUTCOMES.items()]
+    walking = int(np.sum(outcome == RUNNING))
+    return ", ".join(counts) + (f", {walking} still walking" if walking else "") + f" of {len(outcome)}"
+
+
+def cross(
+    env,
+    policy,
+    fields: list[StoneField],
+    controller,
+    cfg: CrossingCfg,
+    max_steps: int,
+    status: StatusLine | None = None,
+) -> CrossingResult:
+    """Every world walks its field with ``controller``; see the module docstring. ``status``
+    gets a line every few seconds."""
     import warp as wp
 
     n = env.num_envs
@@ -191,7 +227,9 @@ def cross(env, policy, fields: list[StoneField], controller, cfg: CrossingCfg, m
     count = np.zeros(n, dtype=np.int64)
     log: list[list] = [[] for _ in range(n)]
     obs = env.get_observations()["policy"]
-    for _ in range(max_steps):
+    for t in range(max_steps):
+        if status is not None and status.due():
+            status(f"step {t} of at most {max_steps}: {outcome_text(outcome)}")
         obs, _, dones, _ = env.step(policy.act(obs))
         obs = obs["policy"]
         policy.reset_done(dones)

@@ -10,18 +10,21 @@ import numpy as np
 
 from cassie_warp.planning.planner import NoPath, PlannerCfg, TouchdownState, search
 from cassie_warp.planning.stones import StoneFieldCfg, field_layout
+from cassie_warp.td2td.grid import rotate
 
 
 @dataclass
 class PlanOnceCfg:
     data: Path = Path("assets/td2td/sample_shard.npz")
-    """TD2TD data holding touchdown states (a shard or a collection folder)."""
+    """TD2TD data holding touchdown states (a shard or a collection folder; the default is where
+    `tasks/td2td.py package` writes its sample, not committed yet)."""
     index: int = 0
     """Which state of the data to plan from."""
     error_model: Path = Path("assets/td2td/td2td_model.pt")
-    """The TD2TD error map."""
+    """The TD2TD error map (the default is where `tasks/td2td.py package` writes it, not committed yet)."""
     state_model: Path | None = Path("assets/td2td/state_model.pt")
-    """The TD2TD state model (None: one-step plans only)."""
+    """The TD2TD state model (None: one-step plans only). Nothing writes the default: pass the
+    state_model.pt of `tasks/plan.py train-state`."""
     stones: StoneFieldCfg = field(default_factory=StoneFieldCfg)
     """The field."""
     seed: int = 0
@@ -29,7 +32,8 @@ class PlanOnceCfg:
     planner: PlannerCfg = field(default_factory=PlannerCfg)
     """Search settings."""
     out: Path | None = Path("runs/planning/plan.png")
-    """Figure of the plan (None: none)."""
+    """Figure of the field, the first step's reachable cells and the plan, drawn also when there is
+    no plan (None: no figure)."""
 
 
 def plan_once(cfg: PlanOnceCfg) -> dict:
@@ -42,20 +46,56 @@ def plan_once(cfg: PlanOnceCfg) -> dict:
     # The recorded state stands at the start platform's front, its feet a hip width apart.
     stance = np.array([cfg.stones.start_x - 0.15, 0.1])
     state = TouchdownState(data["obs"][cfg.index], stance, 0.0, stance - [0.0, 0.2])
-    try:
-        result = search(state, fld.goal, fld.footholds(), model, cfg.planner)
-    except NoPath as e:
-        return {"path": False, "reason": str(e)}
-    if cfg.out is not None:
-        from cassie_warp.planning.plots import field_figure
-
+    result, fig = plan_and_draw(state, fld, model, cfg.planner, draw=cfg.out is not None)
+    if fig is not None:
         Path(cfg.out).parent.mkdir(parents=True, exist_ok=True)
-        td = [(0, *p, *p) for p in result.targets]
-        field_figure(fld, td, [result.targets], title="plan (no simulation)").savefig(cfg.out, dpi=130)
-    return {
-        "path": True,
-        "commands": result.commands,
-        "targets": result.targets.tolist(),
-        "errors": result.errors.tolist(),
-        "expanded": result.expanded,
-    }
+        fig.savefig(cfg.out, dpi=130)
+        result["figure"] = str(cfg.out)
+    return result
+
+
+def first_steps(state: TouchdownState, footholds, model, cfg: PlannerCfg) -> tuple[np.ndarray, np.ndarray]:
+    """Where the grid's commands from ``state`` land, for those the model calls reachable (error
+    under the threshold, length within the limit), and which of them the search may take: the
+    error also under the margin of the stone each foot lands on."""
+    err = model.errors(np.asarray(state.obs)[None])[0]
+    offsets = rotate(model.grid.cell_xy(), state.heading)
+    land = np.asarray(state.stance_xy) + offsets
+    reach = err < cfg.threshold
+    if cfg.max_length is not None:
+        reach &= model.grid.cell_commands()[:, 0] <= cfg.max_length
+    safe = err < footholds.margin(land)
+    if state.other_xy is not None:
+        safe &= err < footholds.margin(np.asarray(state.other_xy) + offsets)
+    return land[reach], safe[reach]
+
+
+def plan_and_draw(state: TouchdownState, fld, model, cfg: PlannerCfg, draw: bool = True):
+    """The plan (or why there is none) and, with ``draw``, the figure: the field, the first step's
+    reachable cells and the plan's targets. A search that finds nothing still shows where the
+    first step could go, which is what tells a field too sparse from a model too pessimistic."""
+    footholds = fld.footholds()
+    land, safe = first_steps(state, footholds, model, cfg)
+    out = {"reachable_cells": int(len(land)), "reachable_on_stones": int(safe.sum())}
+    try:
+        result = search(state, fld.goal, footholds, model, cfg)
+    except NoPath as e:
+        result = None
+        out = {"path": False, "reason": str(e), **out}
+    else:
+        out = {
+            "path": True,
+            "commands": result.commands,
+            "targets": result.targets.tolist(),
+            "errors": result.errors.tolist(),
+            "expanded": result.expanded,
+            **out,
+        }
+    if not draw:
+        return out, None
+    from cassie_warp.planning.plots import field_figure
+
+    plans = [] if result is None else [result.targets]
+    title = "plan (no simulation)" if result is not None else f"no plan: {out['reason']}"
+    fig = field_figure(fld, [], plans, title=title, reachable=(land, safe), stance=state.stance_xy)
+    return out, fig

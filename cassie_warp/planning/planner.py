@@ -129,7 +129,8 @@ def search(
         if depth < cfg.max_steps:
             states = model.next_states(states[parent[keep]], cell[keep])
         feet, cost = child_feet[keep], child_cost[keep]
-    raise NoPath(f"no plan of at most {cfg.max_steps} steps reaches {goal.tolist()} over {len(footholds)} footholds")
+    where = ", ".join(f"{v:.3g}" for v in goal)
+    raise NoPath(f"no plan of at most {cfg.max_steps} steps reaches ({where}) over {len(footholds)} footholds")
 
 
 def _unwind(trail, index, grid, state, offsets, two_feet, expanded) -> PlanResult:

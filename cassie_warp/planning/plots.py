@@ -16,8 +16,10 @@ def _plt():
     return plt
 
 
-def field_figure(field: StoneField, touchdowns, plans=(), title: str = ""):
-    """Stones (missing ones dashed), the first plan's targets, and every executed touchdown."""
+def field_figure(field: StoneField, touchdowns, plans=(), title: str = "", reachable=None, stance=None):
+    """Stones (missing ones dashed), the first plan's targets, and every executed touchdown;
+    ``reachable`` = (points (K, 2), on_stones (K,)) adds the first step's reachable landings, and
+    ``stance`` the foot they start from."""
     plt = _plt()
     from matplotlib.patches import Rectangle
 
@@ -29,6 +31,13 @@ def field_figure(field: StoneField, touchdowns, plans=(), title: str = ""):
                 facecolor="0.5", edgecolor="0.3", linestyle="-" if there else ":",
             )
         )  # fmt: skip
+    if reachable is not None:
+        points, ok = (np.asarray(a) for a in reachable)
+        points = points.reshape(-1, 2)
+        ax.plot(*points[~ok].T, ".", color="tab:orange", ms=3, label="reachable first step, off the stones' margins")
+        ax.plot(*points[ok].T, ".", color="tab:blue", ms=4, label="reachable first step, safe")
+    if stance is not None:
+        ax.plot(*np.asarray(stance), "s", color="k", ms=6, label="stance foot")
     for k, targets in enumerate(plans[:1]):
         t = np.asarray(targets)
         if len(t):
@@ -36,6 +45,8 @@ def field_figure(field: StoneField, touchdowns, plans=(), title: str = ""):
     td = np.asarray(touchdowns, dtype=float).reshape(-1, 5)
     for foot, colour, name in ((0, "tab:red", "left"), (1, "tab:green", "right")):
         m = td[:, 0] == foot
+        if not m.any():
+            continue
         ax.plot(td[m, 1], td[m, 2], "x", color=colour, label=f"{name} touchdowns")
     ax.plot(*field.goal, "*", color="gold", ms=12, label="goal")
     ax.set_aspect("equal")

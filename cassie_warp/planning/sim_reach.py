@@ -90,9 +90,12 @@ def chained_errors(model: StepModel, state, seq: np.ndarray) -> np.ndarray:
     return out
 
 
-def simulate_sequences(env, policy, store, slots: np.ndarray, seq: np.ndarray, grid, max_steps: int) -> np.ndarray:
+def simulate_sequences(
+    env, policy, store, slots: np.ndarray, seq: np.ndarray, grid, max_steps: int, status=None
+) -> np.ndarray:
     """(worlds, steps) measured error of each step (inf after a fall or a lost touchdown); world
-    r runs ``seq[r]`` from snapshot ``slots[r]``."""
+    r runs ``seq[r]`` from snapshot ``slots[r]``. ``status`` (a ``StatusLine``) gets a line every
+    few seconds."""
     import warp as wp
 
     from cassie_warp.planning.execute import issue_commands
@@ -110,7 +113,9 @@ def simulate_sequences(env, policy, store, slots: np.ndarray, seq: np.ndarray, g
     err = np.full((n, steps), np.inf)
     alive = np.ones(n, dtype=bool)
     obs = env.get_observations()["policy"]
-    for _ in range(max_steps):
+    for t in range(max_steps):
+        if status is not None and status.due():
+            status(f"step {t} of at most {max_steps}: {int(done_steps.sum())} of {n * steps} steps measured")
         obs, _, dones, _ = env.step(policy.act(obs))
         obs = obs["policy"]
         policy.reset_done(dones)
@@ -131,8 +136,9 @@ def simulate_sequences(env, policy, store, slots: np.ndarray, seq: np.ndarray, g
     return err
 
 
-def reach_iou(model: StepModel, cfg: SimReachCfg) -> dict:
-    """Walk to saved states, simulate sampled sequences, and score the chained model per step count."""
+def reach_iou(model: StepModel, cfg: SimReachCfg, status=None) -> dict:
+    """Walk to saved states, simulate sampled sequences, and score the chained model per step count.
+    ``status`` (a ``StatusLine``) hears what runs."""
     from cassie_warp.policy import load_policy
     from cassie_warp.td2td.branching import WorldStore
     from cassie_warp.td2td.collect import CollectCfg, make_env, walk
@@ -147,6 +153,8 @@ def reach_iou(model: StepModel, cfg: SimReachCfg) -> dict:
     env = make_env(ccfg, n)
     policy = load_policy(cfg.policy, device=env.device)
     store = WorldStore(env, policy)
+    if status is not None:
+        status(f"walking {n} worlds to their switching touchdown")
     walked = walk(env, policy, store, ccfg, 0)
     if len(walked.slots) == 0:
         raise SystemExit("no walker reached its switching touchdown; nothing to branch from")
@@ -156,8 +164,10 @@ def reach_iou(model: StepModel, cfg: SimReachCfg) -> dict:
     seqs = np.stack([sample_sequences(model, obs[i], cfg, rng) for i in range(cfg.states)])
     pred = np.stack([chained_errors(model, obs[i], seqs[i]) for i in range(cfg.states)])
     max_steps = cfg.steps * (math.ceil(env.cfg.clock.cycle_steps) + 3)
+    if status is not None:
+        status(f"simulating {cfg.sequences} sequences of {cfg.steps} steps from each of {cfg.states} states")
     meas = simulate_sequences(
-        env, policy, store, np.repeat(picks, cfg.sequences), seqs.reshape(n, -1), model.grid, max_steps
+        env, policy, store, np.repeat(picks, cfg.sequences), seqs.reshape(n, -1), model.grid, max_steps, status
     ).reshape(cfg.states, cfg.sequences, -1)
     return score_sequences(model.grid, seqs, pred, meas, cfg.threshold)
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from cassie_warp.play.footsteps import FootstepLog
 from cassie_warp.render import MarkerStyle, error_color
-from cassie_warp.sim.simulator import model_source
+from cassie_warp.sim.interface import model_source
 
 PENDING_RGBA = (0.95, 0.95, 0.95, 0.85)
 _EYE = np.eye(3).ravel()

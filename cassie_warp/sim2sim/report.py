@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -87,15 +86,24 @@ def comparison_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def verdict_text(checks: list[dict]) -> str:
+def verdict_text(checks: list[dict], missing: list[str] = ()) -> str:
+    """PASS only when every check passed and nothing of the full gate is ``missing``; a failed
+    check is a FAIL however short the run."""
     failed = [c for c in checks if not c["passed"]]
-    if not failed:
-        return f"PASS: all {len(checks)} checks"
-    parts = []
-    for c in failed:
-        v = "n/a" if c["value"] is None else f"{c['value']:.3f}"
-        parts.append(f"{c['check']} = {v} > {c['limit']:g}")
-    return f"FAIL: {len(failed)} of {len(checks)} checks: " + "; ".join(parts)
+    if failed:
+        parts = []
+        for c in failed:
+            v = "n/a" if c["value"] is None else f"{c['value']:.3f}"
+            parts.append(f"{c['check']} = {v} > {c['limit']:g}")
+        return f"FAIL: {len(failed)} of {len(checks)} checks: " + "; ".join(parts)
+    if missing:
+        return f"INCOMPLETE ({'; '.join(missing)}): all {len(checks)} checks passed, but the full gate did not run"
+    return f"PASS: all {len(checks)} checks"
+
+
+def delay_text(delays: list[float]) -> str:
+    """The torque delays [s] a simulator's worlds ran with, in milliseconds."""
+    return " / ".join(f"{d * 1e3:g} ms" for d in delays) or "-"
 
 
 def sweep_row(param: str, value, mujoco: dict, newton: dict | None) -> dict:
@@ -167,14 +175,13 @@ def markdown_report(report: dict) -> str:
 
 
 def write_report(report: dict, json_path: Path | None, md_path: Path | None) -> None:
-    for path, text in (
-        (json_path, json.dumps(report, indent=2, default=str)),
-        (md_path, markdown_report(report) if md_path else ""),
-    ):
-        if path is None:
-            continue
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
+    from cassie_warp import jsonio
+
+    if json_path is not None:
+        jsonio.write(json_path, report)
+    if md_path is not None:
+        md_path = Path(md_path)
+        md_path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = md_path.with_suffix(md_path.suffix + ".tmp")
+        tmp.write_text(markdown_report(report))
+        tmp.replace(md_path)

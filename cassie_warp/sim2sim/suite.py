@@ -16,7 +16,7 @@ import numpy as np
 
 from cassie_warp import robot
 from cassie_warp.config import EnvCfg
-from cassie_warp.sim2sim.envs import clean_start as clean_start_cfg
+from cassie_warp.config import clean_start as clean_start_cfg
 
 TEST_KINDS = ("constant", "random", "sequence", "in_place", "push")
 # Push directions in the heading frame: forward, backward, left, right.
@@ -128,6 +128,42 @@ def build_suite(cfg: SuiteCfg) -> list[TestCase]:
         ]
         tests.append(TestCase(f"push {cfg.push_speed:g} m/s", "constant", d(cfg.push_duration), False, worlds))
     return tests
+
+
+def planned_touchdowns(cfg: SuiteCfg, cycle_s: float) -> dict[str, int]:
+    """Scored touchdowns of each test if no world falls: the clock's touchdowns within the test's
+    duration (one every half cycle at the suite's gamma) less each foot's warm-up, times its worlds.
+    A learned-gamma policy sets its own clock rate, which makes these approximate."""
+    period = 0.5 * cycle_s / cfg.gamma
+    return {
+        t.name: len(t.worlds) * max(0, math.floor(t.duration / period + 1e-9) - 2 * cfg.warmup_touchdowns)
+        for t in build_suite(cfg)
+    }
+
+
+def shortfall(cfg: SuiteCfg, cycle_s: float) -> str | None:
+    """How ``cfg`` falls short of the full gate (every test, each with its worlds for its whole
+    duration), or None when it does not; the warm-up and step frequency are ``cfg``'s in both."""
+    full = SuiteCfg(warmup_touchdowns=cfg.warmup_touchdowns, gamma=cfg.gamma)
+    mine = {_kind(t.name): t for t in build_suite(cfg)}
+    short = [
+        t
+        for t in build_suite(full)
+        if _kind(t.name) not in mine
+        or len(mine[_kind(t.name)].worlds) < len(t.worlds)
+        or mine[_kind(t.name)].duration < t.duration
+    ]
+    if not short:
+        return None
+    planned = sum(planned_touchdowns(cfg, cycle_s).values())
+    gate = sum(planned_touchdowns(full, cycle_s).values())
+    names = ", ".join(_kind(t.name) for t in short)
+    return f"shortened run: {planned} of {gate} touchdowns; short or left out: {names}"
+
+
+def _kind(name: str) -> str:
+    # Test names carry their parameters ("random +-0.3 m, +-0 deg", "push 0.5 m/s").
+    return name.split(" ")[0]
 
 
 def group_by_mode(tests: list[TestCase]) -> dict[str, list[TestCase]]:
@@ -242,6 +278,7 @@ def score(test: TestCase, records: list[WorldRecord], policy_dt: float, warmup: 
         "touchdowns": len(errors),
         "step_error_mean": float(np.mean(errors)) if errors else None,
         "step_error_std": float(np.std(errors)) if errors else None,
+        **({} if errors else {"step_error_note": "no scored touchdown (after the warm-up, before a fall)"}),
         "per_world": per_world,
     }
 

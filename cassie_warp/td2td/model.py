@@ -1,7 +1,7 @@
 """The TD2TD network (42-d state -> step-error map over the command grid) and its predict API.
 
     from cassie_warp.td2td import TD2TDModel
-    model = TD2TDModel.load("assets/td2td/td2td_model.pt", device="cuda:0")
+    model = TD2TDModel.load("runs/td2td/model/td2td_model.pt", device="cuda:0")
     errors = model.predict(states)          # (B, 42) -> (B, nx, ny) metres, numpy or torch in/out
     ok = model.reachable(states)            # errors < 0.15 m
     commands = model.grid.cell_commands()   # (nx * ny, 2) polar command of each flat cell

@@ -17,8 +17,23 @@ REPO = Path(__file__).resolve().parents[2]
 CELLS = (4 * 30 + 15, 12 * 30 + 14, 12 * 30 + 27, 16 * 30 + 15)
 
 
+def test_status_lines_go_to_stderr_unless_quiet(capsys):
+    from cassie_warp.planning.execute import StatusLine, outcome_text
+
+    line = StatusLine("planning: gap 0.1 m", every_s=0.0)
+    assert line.due()
+    line(outcome_text(np.array([1, 1, -1, 0])))
+    out = capsys.readouterr()
+    assert out.out == ""
+    assert out.err.startswith("planning: gap 0.1 m: 2 success, 1 fell, 0 off stone, 0 timed out, 1 still walking of 4")
+    quiet = StatusLine("planning", quiet=True, every_s=0.0)
+    quiet("anything")
+    assert not quiet.due() and capsys.readouterr().err == ""
+    assert not StatusLine("planning", every_s=60.0).due()
+
+
 @pytest.mark.slow
-def test_planning_pipeline(tiny_checkpoint, tmp_path):
+def test_planning_pipeline(tiny_checkpoint, tmp_path, capsys):
     plan_task = load_script("plan_task", REPO / "tasks" / "plan.py")
     cfg = CollectCfg(
         policy=tiny_checkpoint, out=tmp_path / "data", device="cpu", quiet=True, num_states=2,
@@ -62,7 +77,12 @@ def test_planning_pipeline(tiny_checkpoint, tmp_path):
         reach_states=1, reach_sequences=4, reach_switch_touchdown=2,
     )  # fmt: skip
     ev.planner.max_steps = 3
+    capsys.readouterr()
     plan_task.main(ev)
+    err = capsys.readouterr().err
+    for controller in ("planner", "straight", "greedy"):
+        assert f"planning: gap 0.1 m (1 of 1), {controller}: done: " in err, err
+    assert "planning: reachability IoU: simulating 4 sequences of 3 steps from each of 1 states" in err, err
     metrics = json.loads((tmp_path / "eval" / "metrics.json").read_text())
     assert {r["controller"] for r in metrics["rows"]} == {"planner", "straight", "greedy"}
     assert all(r["fields"] == 2 for r in metrics["rows"])

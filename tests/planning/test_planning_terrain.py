@@ -56,7 +56,7 @@ def test_c_mujoco_field_matches_the_layout(tmp_path):
 
 def test_newton_worlds_match_their_layouts(tmp_path):
     from cassie_warp.sim.config import SimCfg
-    from cassie_warp.sim.simulator import CassieSim
+    from cassie_warp.sim import CassieSim
 
     n = 3
     fields = field_layouts(CFG, SEED, n)

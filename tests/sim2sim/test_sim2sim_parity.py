@@ -15,9 +15,9 @@ from cassie_warp import robot
 from cassie_warp.config import footstep_env_cfg
 from cassie_warp.env import CassieFootstepEnv
 from cassie_warp.sim.config import SimCfg
-from cassie_warp.sim2sim.envs import MujocoFootstepEnv, clean_start
+from cassie_warp.config import clean_start
 from cassie_warp.sim2sim.model_diff import model_differences
-from cassie_warp.sim2sim.mujoco_sim import MujocoCassieSim, MujocoOptions, build_mj_model
+from cassie_warp.sim.mujoco import MujocoCassieSim, MujocoOptions, build_mj_model
 
 N = 3
 
@@ -25,7 +25,7 @@ N = 3
 @pytest.fixture(scope="module")
 def envs():
     cfg = footstep_env_cfg(play=True, num_envs=N)
-    return CassieFootstepEnv(cfg, device="cpu"), MujocoFootstepEnv(cfg)
+    return CassieFootstepEnv(cfg, device="cpu"), CassieFootstepEnv(cfg, backend="mujoco")
 
 
 def _obs(env) -> tuple[np.ndarray, np.ndarray]:
@@ -48,7 +48,7 @@ def test_randomized_resets_agree(envs):
 def test_randomized_dynamics_agree():
     """Training resets (random masses, damping, friction, delays) draw the same in both simulators."""
     cfg = footstep_env_cfg(play=False, num_envs=N)
-    newton, mj = CassieFootstepEnv(cfg, device="cpu"), MujocoFootstepEnv(cfg)
+    newton, mj = CassieFootstepEnv(cfg, device="cpu"), CassieFootstepEnv(cfg, backend="mujoco")
     assert np.allclose(mj.sim.batch.expand("body_mass"), newton.sim.solver.mjw_model.body_mass.numpy(), rtol=1e-6)
     delay = newton.sim.torque_delay.numpy()
     assert np.array_equal(mj.sim.torque_delay.numpy(), delay)
@@ -97,7 +97,7 @@ def test_same_state_same_observation(envs):
 def test_short_walk_tracks_newton():
     """Same physics settings, zero actions: the two stay within float32 noise of each other."""
     cfg = clean_start(footstep_env_cfg(play=True, num_envs=2))
-    newton, mj = CassieFootstepEnv(cfg, device="cpu"), MujocoFootstepEnv(cfg)
+    newton, mj = CassieFootstepEnv(cfg, device="cpu"), CassieFootstepEnv(cfg, backend="mujoco")
     for env in (newton, mj):
         env.set_constant_commands(np.array([[0.3, 0.0], [0.0, 0.0]]))
         env.reset()

@@ -8,7 +8,6 @@ the same state between steps and give body poses and velocities.
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import warp as wp
 
@@ -16,9 +15,10 @@ import newton
 from mujoco_warp import OverflowType
 from cassie_warp import robot
 from cassie_warp.graph import GraphRunner
-from cassie_warp.mjcf.build import TERRAIN_TILE_HALF_HEIGHT, add_terrain_tiles, add_test_stand, spec_to_xml
+from cassie_warp.mjcf.build import TERRAIN_TILE_HALF_HEIGHT
 from cassie_warp.sim import kernels
 from cassie_warp.sim.config import SimCfg
+from cassie_warp.sim.interface import allocate_interface, model_source
 
 
 def _body_index(labels: list[str], name: str) -> int:
@@ -26,18 +26,6 @@ def _body_index(labels: list[str], name: str) -> int:
     if len(hits) != 1:
         raise ValueError(f"expected one body named {name!r} per world, found {len(hits)}")
     return hits[0]
-
-
-def model_source(cfg: SimCfg) -> tuple[str, int]:
-    """The MJCF to simulate (the model file, on a test stand or with terrain tiles if asked), and
-    the number of terrain tiles."""
-    if not cfg.test_stand and cfg.terrain_tiles == 0:
-        return str(cfg.model_xml), 0
-    spec = mujoco.MjSpec.from_file(str(cfg.model_xml))
-    if cfg.test_stand:
-        add_test_stand(spec)
-    tiles = add_terrain_tiles(spec, cfg.terrain_tiles, cfg.terrain_tile_size, cfg.terrain_keep_clear)
-    return spec_to_xml(spec), tiles
 
 
 def build_model(cfg: SimCfg, num_worlds: int, device: str) -> newton.Model:
@@ -52,40 +40,10 @@ def build_model(cfg: SimCfg, num_worlds: int, device: str) -> newton.Model:
     return builder.finalize(device=device)
 
 
-def allocate_interface(sim, num_worlds: int, torque_delay_max: int) -> None:
-    """The buffers every simulator behind the environment exposes (see ``CassieSim``)."""
-    n, nu = num_worlds, robot.NU
-    sim.pd_target = wp.array(np.tile(robot.NEUTRAL_MOTOR_POS, (n, 1)), dtype=float)
-    sim.kp = wp.array(np.tile(robot.PD_KP, (n, 1)), dtype=float)
-    sim.kd = wp.array(np.tile(robot.PD_KD, (n, 1)), dtype=float)
-    sim.torque_delay = wp.zeros(n, dtype=float)
-    sim.delay_line = wp.zeros((n, torque_delay_max + 1, nu), dtype=float)
-    sim.joint_torque = wp.zeros((n, nu), dtype=float)
-    sim.foot_force = wp.zeros((n, 2), dtype=float)
-    sim.foot_speed = wp.zeros((n, 2), dtype=float)
-    sim.foot_pos = wp.zeros((n, 2), dtype=wp.vec3)
-    sim.foot_vel = wp.zeros((n, 2), dtype=wp.vec3)
-    sim.reset_qpos = wp.zeros((n, robot.NQ), dtype=float)
-    sim.reset_qvel = wp.zeros((n, robot.NV), dtype=float)
-
-
 class CassieSim:
-    """Batched Cassie simulation: PD setpoints in, MuJoCo-layout state and foot sensors out.
-
-    Buffers (N = number of worlds):
-      pd_target (N, 10)     motor PD setpoints [rad], MuJoCo joint angles
-      kp, kd (N, 10)        per-world joint PD gains
-      torque_delay (N,)     per-world torque delay [physics steps, fractional: seconds / physics_dt],
-                            at most cfg.torque_delay_max
-      delay_line (N, torque_delay_max + 1, 10)   motor commands of the last physics steps, newest first
-      joint_torque (N, 10)  joint-side motor torque applied in the last physics step [N·m]
-      foot_force (N, 2)     sum over the last policy step's physics steps of each foot's normal
-                            contact force [N] (divide by ``substeps`` for the mean)
-      foot_speed (N, 2)     likewise, the sum of each foot centre's speed [m/s]
-      foot_pos, foot_vel (N, 2) vec3   foot centre position [m] and velocity [m/s], world frame
-      reset_qpos (N, 35), reset_qvel (N, 32)   states written by ``apply_reset`` to masked worlds
-      world_mask (N,) bool  which worlds ``apply_reset`` resets
-    """
+    """N Cassies in Newton's SolverMuJoCo (MuJoCo Warp): the ``Simulator`` interface on any Warp
+    device, the substeps of a policy step captured as one CUDA graph on a GPU. Beyond it: Newton's
+    ``body_q`` and ``set_terrain_heights`` for worlds built with terrain tiles."""
 
     def __init__(self, cfg: SimCfg, num_worlds: int, device: str | None = None):
         cfg.validate()

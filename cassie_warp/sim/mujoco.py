@@ -1,5 +1,5 @@
-"""Cassie in C MuJoCo behind ``CassieSim``'s interface, so that the environment's own Warp pipeline
-drives it unchanged.
+"""Cassie in C MuJoCo behind the ``Simulator`` interface, so that the environment's own Warp
+pipeline drives it unchanged: the CPU backend, and the plain-MuJoCo side of sim-to-sim checks.
 
 The robots are a ``mujoco.batch.Batch`` (one MjData each, stepped on a thread pool). Every physics
 step runs the simulator's PD kernel (``cassie_warp.sim.kernels.pd_control``) on Warp's CPU device
@@ -11,6 +11,7 @@ body (the floor and any terrain) and a velocimeter at each foot-centre site.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, replace
 from types import SimpleNamespace
 
@@ -22,7 +23,7 @@ from mujoco import batch as mj_batch
 from cassie_warp import robot
 from cassie_warp.sim import kernels
 from cassie_warp.sim.config import SimCfg
-from cassie_warp.sim.simulator import allocate_interface, model_source
+from cassie_warp.sim.interface import allocate_interface, model_source
 
 MJ_SOLVERS = {
     "newton": mujoco.mjtSolver.mjSOL_NEWTON,
@@ -175,9 +176,9 @@ def check_foot_sites(m: mujoco.MjModel) -> list[int]:
 
 
 class MujocoCassieSim:
-    """N Cassies in C MuJoCo with CassieSim's buffers, stepping and reset semantics.
+    """N Cassies in C MuJoCo with the ``Simulator`` buffers, stepping and reset semantics.
 
-    Buffers are Warp CPU arrays with CassieSim's names and shapes (see its docstring); ``qpos`` and
+    Buffers are Warp CPU arrays (``cassie_warp.sim.interface.Simulator``); ``qpos`` and
     ``qvel`` are float32 mirrors of the MuJoCo state, refreshed after every physics step.
     ``solver.mjw_model`` holds per-world copies of the fields the environment's reset kernel
     randomizes; rows that differ from the model's are written to the batch at a reset.
@@ -373,3 +374,23 @@ class MujocoCassieSim:
         )
         a["world_mask"][:] = sel
         self.apply_reset()
+
+
+def mujoco_env_cfg(cfg, options: MujocoOptions | None):
+    """The environment configuration that C MuJoCo runs: a copy with the options' physics (their
+    timestep decides substeps and delays) and a delay line long enough for the randomized delay."""
+    cfg = copy.deepcopy(cfg)
+    cfg.sim = (options or MujocoOptions()).sim_cfg(cfg.sim)
+    # A finer timestep needs a longer delay line for the same randomized delay in seconds.
+    longest = cfg.sim.delay_line_steps(cfg.randomization.torque_delay[1])
+    cfg.sim.torque_delay_max = max(cfg.sim.torque_delay_max, longest)
+    return cfg
+
+
+def torch_threads_beside(pool_threads: int) -> int:
+    """Torch's intra-op threads for a CPU run whose MuJoCo pool has ``pool_threads``: half of them.
+
+    Torch's OpenMP workers spin for a while after each policy evaluation and then contend with
+    MuJoCo's pool; on 2 shared cores one torch thread trained faster than two (docs/cpu_training.md).
+    """
+    return max(1, pool_threads // 2)
