@@ -35,15 +35,8 @@ import warp as wp
 
 from cassie_warp import cli, jsonio, robot
 from cassie_warp.sim import CassieSim, SimCfg
+from cassie_warp.sim.mujoco import MJ_CONES, MJ_INTEGRATORS, MJ_SOLVERS
 
-INTEGRATORS = {
-    "euler": mujoco.mjtIntegrator.mjINT_EULER,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
-}
-SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}
-CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
 
 
 def initial_states(num_worlds: int, noise: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -94,9 +87,9 @@ def bench_newton(cfg: SimCfg, num_worlds: int, device: str, args) -> dict:
 def mujoco_model(cfg: SimCfg) -> mujoco.MjModel:
     m = mujoco.MjModel.from_xml_path(str(cfg.model_xml))
     m.opt.timestep = cfg.physics_dt
-    m.opt.integrator = INTEGRATORS[cfg.integrator]
-    m.opt.solver = SOLVERS[cfg.solver]
-    m.opt.cone = CONES[cfg.cone]
+    m.opt.integrator = MJ_INTEGRATORS[cfg.integrator]
+    m.opt.solver = MJ_SOLVERS[cfg.solver]
+    m.opt.cone = MJ_CONES[cfg.cone]
     m.opt.iterations = cfg.iterations
     m.opt.ls_iterations = cfg.ls_iterations
     m.opt.tolerance = cfg.tolerance
@@ -210,7 +203,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--warmup", type=int, default=2, help="untimed policy steps (compilation, graph capture)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--physics-dt", type=float, default=SimCfg.physics_dt)
-    parser.add_argument("--integrator", default=SimCfg.integrator, choices=list(INTEGRATORS))
+    parser.add_argument("--integrator", default=SimCfg.integrator, choices=list(MJ_INTEGRATORS))
     parser.add_argument("--iterations", type=int, default=SimCfg.iterations)
     parser.add_argument("--ls-iterations", type=int, default=SimCfg.ls_iterations)
     parser.add_argument("--init-noise", type=float, default=0.05, help="std of the initial joint velocities [rad/s]")
