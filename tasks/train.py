@@ -4,6 +4,7 @@
     python tasks/train.py --backend mujoco --num-envs 256 --max-iterations 1000   # C MuJoCo on every core
     python tasks/train.py --max-minutes 9          # stop cleanly (checkpoint + export) before 9 minutes
     python tasks/train.py --resume runs/x/model_100.pt --run-dir runs/x
+    python tasks/train.py --video-interval 200     # a clip of the policy walking every 200 iterations
     python tasks/train.py --env.rewards.step 3.0 --ppo.learning-rate 3e-4   # any config field
     torchrun --nproc-per-node 2 tasks/train.py --num-envs 4096   # one process and its worlds per GPU
 """
@@ -23,6 +24,7 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from cassie_warp import cli, jsonio, run_settings  # noqa: E402
+from cassie_warp.clips import ClipCfg  # noqa: E402
 from cassie_warp.config import EnvCfg, footstep_env_cfg  # noqa: E402
 from cassie_warp.rl import CheckpointError, CurriculumCfg, PPOCfg, atomic_write_json, newest_checkpoint  # noqa: E402
 
@@ -58,6 +60,13 @@ class TrainArgs:
     verbose: bool = False
     """Print rsl-rl's full per-iteration report as well as the one-line summary, and the libraries'
     messages (Warp's module loads, the model summary, warnings)."""
+    video_interval: int = 0
+    """Every this many iterations (at the run's first checkpoint, then at the first one on or after
+    each multiple), a clip of the policy walking random increments in C MuJoCo, rendered
+    beside the training in its own process: <run-dir>/videos/model_<it>.mp4, and in TensorBoard
+    under Clips/walk. 0: no clips. Needs offscreen OpenGL (see tasks/play.py)."""
+    video: ClipCfg = field(default_factory=ClipCfg)
+    """What the clips show (--video.seconds, --video.width, ...)."""
     env: EnvCfg = field(default_factory=footstep_env_cfg)
     """Environment configuration (any field can be overridden, e.g. --env.rewards.step 3)."""
     ppo: PPOCfg = field(default_factory=PPOCfg)
@@ -166,6 +175,20 @@ def report_resumed_settings(args: TrainArgs) -> None:
         print("the checkpoint's run settings are kept")
 
 
+def rank_is_zero() -> bool:
+    return distributed_rank()[0] == 0
+
+
+def check_clips_can_render() -> None:
+    """--video-interval fails here, before any simulator exists, where no clip could be written."""
+    from cassie_warp.render import NO_GL_HINT, ffmpeg_executable, pick_gl_backend
+
+    if ffmpeg_executable() is None:
+        raise SystemExit("--video-interval: writing an MP4 needs an encoder: pip install imageio-ffmpeg, or put ffmpeg on PATH")
+    if pick_gl_backend() is None:
+        raise SystemExit(f"--video-interval: no OpenGL backend renders offscreen here (tried egl and osmesa): {NO_GL_HINT}")
+
+
 def resolve_defaults(args: TrainArgs) -> TrainArgs:
     import torch
 
@@ -207,6 +230,11 @@ def main(args: TrainArgs) -> Path:
         args.env.validate()
         args.ppo.validate()
         args.curriculum.validate()
+        args.video.validate()
+    if args.video_interval < 0:
+        raise SystemExit(f"--video-interval must be >= 0 (0: no clips), got {args.video_interval}")
+    if args.video_interval and rank_is_zero():
+        check_clips_can_render()
     if args.resume is not None:
         from cassie_warp.rl import check_compatible, interface_signature, read_checkpoint
 
@@ -258,6 +286,9 @@ def main(args: TrainArgs) -> Path:
     if rank == 0:
         atomic_write_json(run_dir / "config.json", config)
 
+    from cassie_warp.clips import TrainingClips
+
+    clips = TrainingClips(args.video_interval if rank == 0 else 0, args.video, run_dir, REPO / "tasks" / "play.py")
     t0 = time.time()
     target = start_iteration + args.max_iterations
     runner.logger.target_iteration = target
@@ -269,6 +300,9 @@ def main(args: TrainArgs) -> Path:
         # learn() leaves the counter at the last iteration run; the checkpoint it wrote counts it.
         runner.current_learning_iteration += 1
         first = False
+        clips.after_checkpoint(
+            runner.current_learning_iteration, run_dir / f"model_{runner.current_learning_iteration}.pt", runner.logger.writer
+        )
         if args.max_minutes is not None and (time.time() - t0) / 60.0 > args.max_minutes:
             print(f"stopping after {(time.time() - t0) / 60:.1f} min (budget {args.max_minutes} min)")
             break
@@ -278,6 +312,7 @@ def main(args: TrainArgs) -> Path:
         return checkpoint
     with cli.library_prints(args.verbose):
         paths = runner.export(run_dir / "exported")
+    clips.finish(runner.current_learning_iteration, checkpoint, runner.logger.writer)
     summary = {
         "iterations": runner.current_learning_iteration,
         "samples": runner.logger.samples(),
@@ -285,6 +320,7 @@ def main(args: TrainArgs) -> Path:
         "wall_clock_s_this_invocation": time.time() - t0,
         "checkpoint": str(checkpoint),
         "exported": {k: str(v) for k, v in paths.items()},
+        "clips": [str(p) for p in clips.recorded],
     }
     atomic_write_json(run_dir / "summary.json", summary)
     print(jsonio.dumps(summary, indent=2))

@@ -68,6 +68,8 @@ def tyro_main(module, cls, argv: list[str], **kw):
         (["--resume", "{missing}"], "checkpoint not found"),
         (["--resume", "{truncated}"], "cannot read checkpoint"),
         (["--resume", "{good}", "--ppo.rnn-hidden-dim", "64"], "does not match"),
+        (["--video-interval", "-1"], "--video-interval must be >= 0"),
+        (["--video-interval", "10", "--video.fps", "7"], "video.fps must divide the 40 Hz policy rate"),
     ],
 )
 def test_train(capsys, files, tmp_path, argv, expected):
@@ -156,7 +158,7 @@ def test_export_usd(capsys, files, tmp_path, argv, expected):
     ],
 )
 def test_bench_sim(capsys, argv, expected):
-    refused(capsys, lambda: bench_sim.main(["--device", "cpu", *argv]), expected)
+    refused(capsys, tyro_main(bench_sim, bench_sim.Args, ["--device", "cpu", *argv]), expected)
 
 
 @pytest.mark.parametrize(

@@ -129,7 +129,7 @@ def test_the_docs_have_commands_and_the_skipped_ones_are_still_there():
     [
         "python tools/sim2sim.py --policy p.pt --no-such-option",  # tyro
         "python tasks/evaluate.py --policy p.pt --experiments walk",  # tyro, a value outside its choices
-        "python tools/timestep_study.py --newton-duration soon",  # argparse, a value of the wrong type
+        "python tools/timestep_study.py --newton-duration soon",  # tyro, a value of the wrong type
     ],
 )
 def test_a_command_that_does_not_parse_fails(command):

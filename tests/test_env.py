@@ -93,12 +93,12 @@ def test_nonfinite_world_is_reset_and_counted():
     assert env.read_stats()["unstable_resets"] == 1
 
 
-@pytest.mark.slow
 def test_time_out_at_episode_end():
-    env = small_env(n=2, **{"sim.test_stand": True})
-    for step in range(1, 301):
+    # A short episode: the same counter ends a 300-step one, at a seventh of the test's time.
+    env = small_env(n=2, **{"sim.test_stand": True, "termination.episode_steps": 40})
+    for step in range(1, 41):
         _, _, dones, extras = env.step(torch.zeros(2, 10))
-        if step < 300:
+        if step < 40:
             assert dones.sum() == 0, step
     assert extras["time_outs"].tolist() == [1.0, 1.0] and dones.tolist() == [1.0, 1.0]
     assert env.buf.episode_step.numpy().tolist() == [0, 0]

@@ -5,6 +5,8 @@ from pathlib import Path
 import pytest
 from helpers import load_script
 
+from cassie_warp import cli
+
 REPO = Path(__file__).resolve().parents[1]
 POLICY = REPO / "assets" / "policies" / "wip" / "base_gpu" / "model.pt"
 
@@ -17,7 +19,8 @@ def study():
 def test_held_delay_reaches_the_environment(study, tmp_path):
     out = tmp_path / "rows.json"
     argv = ["--worlds", "2", "--steps", "3", "--physics-dt", "0.0025", "--action-noise", "0"]
-    rows = study.main([*argv, "--policy", str(POLICY), "--torque-delay", "0.003", "0.003", "--out", str(out)])
+    argv += ["--policy", str(POLICY), "--torque-delay", "0.003", "0.003", "--out", str(out)]
+    rows = study.main(cli.parse(study.Args, args=argv))
     (row,) = rows
     assert row["torque_delay_s"] == [0.003, 0.003] and row["substeps"] == 10
     # 3 ms is 1.2 steps of 2.5 ms: every world got it, not a whole number of steps.
@@ -28,7 +31,8 @@ def test_held_delay_reaches_the_environment(study, tmp_path):
 
 
 @pytest.mark.parametrize("bounds", [("0.004", "0.002"), ("-0.001", "0.002")])
-def test_bad_delay_range_is_refused(study, bounds):
+def test_bad_delay_range_is_refused(study, bounds, capsys):
     with pytest.raises(SystemExit) as exc:
-        study.main(["--torque-delay", *bounds])
+        cli.run(lambda: study.main(cli.parse(study.Args, args=["--torque-delay", *bounds])))
     assert exc.value.code == 2
+    assert "--torque-delay needs 0 <= LO <= HI" in capsys.readouterr().err

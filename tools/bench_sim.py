@@ -20,13 +20,14 @@ well under 1%).
 
 from __future__ import annotations
 
-import argparse
 import importlib.metadata
 import os
 import platform
 import statistics
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import mujoco
 import mujoco.rollout
@@ -38,6 +39,43 @@ from cassie_warp.sim import CassieSim, SimCfg
 from cassie_warp.sim.mujoco import MJ_CONES, MJ_INTEGRATORS, MJ_SOLVERS
 
 
+@dataclass
+class Args:
+    device: str = "cuda:0"
+    """Warp device for Newton (cuda:0 or cpu)."""
+    worlds: list[int] | None = None
+    """Newton world counts (default 1024 4096 8192 16384; on cpu 4)."""
+    policy_steps: int = 20
+    """Timed policy steps per repeat (0.5 s at 40 Hz)."""
+    warmup: int = 2
+    """Untimed policy steps (compilation, graph capture)."""
+    repeats: int = 5
+    """Timed repeats; the median counts."""
+    physics_dt: float = SimCfg.physics_dt
+    """Physics timestep [s]."""
+    integrator: Literal[tuple(MJ_INTEGRATORS)] = SimCfg.integrator  # type: ignore[valid-type]
+    """Integrator."""
+    iterations: int = SimCfg.iterations
+    """Constraint solver iterations."""
+    ls_iterations: int = SimCfg.ls_iterations
+    """Line-search iterations."""
+    init_noise: float = 0.05
+    """Std of the initial joint velocities [rad/s]."""
+    seed: int = 0
+    """Seed of the initial joint velocities."""
+    mujoco_worlds: int | None = None
+    """C MuJoCo batch (default 8 per thread, at least 32)."""
+    mujoco_threads: int | None = None
+    """C MuJoCo threads (default: every core)."""
+    mujoco: bool = True
+    """Time C MuJoCo."""
+    newton: bool = True
+    """Time Newton."""
+    out: Path | None = None
+    """Write the results as JSON here."""
+    verbose: bool = False
+    """Also print Warp's module loads and warnings."""
+
 
 def initial_states(num_worlds: int, noise: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
@@ -47,7 +85,7 @@ def initial_states(num_worlds: int, noise: float, seed: int) -> tuple[np.ndarray
     return qpos, qvel
 
 
-def bench_newton(cfg: SimCfg, num_worlds: int, device: str, args) -> dict:
+def bench_newton(cfg: SimCfg, num_worlds: int, device: str, args: Args) -> dict:
     qpos, qvel = initial_states(num_worlds, args.init_noise, args.seed)
     t0 = time.perf_counter()
     sim = CassieSim(cfg, num_worlds=num_worlds, device=device)
@@ -112,7 +150,7 @@ def closed_loop_controls(m: mujoco.MjModel, nstep: int) -> np.ndarray:
     return ctrl
 
 
-def bench_mujoco(cfg: SimCfg, args) -> dict:
+def bench_mujoco(cfg: SimCfg, args: Args) -> dict:
     m = mujoco_model(cfg)
     nthread = args.mujoco_threads or os.cpu_count() or 1
     nbatch = args.mujoco_worlds or max(32, 8 * nthread)
@@ -193,30 +231,7 @@ def table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--device", default="cuda:0", help="Warp device for Newton (cuda:0 or cpu)")
-    parser.add_argument(
-        "--worlds", type=int, nargs="+", help="Newton world counts (default 1024 4096 8192 16384; on cpu 4)"
-    )
-    parser.add_argument("--policy-steps", type=int, default=20, help="timed policy steps per repeat (0.5 s at 40 Hz)")
-    parser.add_argument("--warmup", type=int, default=2, help="untimed policy steps (compilation, graph capture)")
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--physics-dt", type=float, default=SimCfg.physics_dt)
-    parser.add_argument("--integrator", default=SimCfg.integrator, choices=list(MJ_INTEGRATORS))
-    parser.add_argument("--iterations", type=int, default=SimCfg.iterations)
-    parser.add_argument("--ls-iterations", type=int, default=SimCfg.ls_iterations)
-    parser.add_argument("--init-noise", type=float, default=0.05, help="std of the initial joint velocities [rad/s]")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--mujoco-worlds", type=int, help="C MuJoCo batch (default 8 per thread, at least 32)")
-    parser.add_argument("--mujoco-threads", type=int, help="C MuJoCo threads (default: every core)")
-    parser.add_argument("--no-mujoco", action="store_true")
-    parser.add_argument("--no-newton", action="store_true")
-    parser.add_argument("--out", help="write the results as JSON here")
-    parser.add_argument("--verbose", action="store_true", help="also print Warp's module loads and warnings")
-    args = parser.parse_args(argv)
-    cli.configure_output(args.verbose)
-
+def main(args: Args) -> dict:
     cfg = SimCfg(
         physics_dt=args.physics_dt,
         integrator=args.integrator,
@@ -231,12 +246,14 @@ def main(argv: list[str] | None = None) -> dict:
     counts.update({"--mujoco-worlds": args.mujoco_worlds or 1, "--mujoco-threads": args.mujoco_threads or 1})
     for name, value in counts.items():
         if value < 1:
-            raise SystemExit(f"{name} must be at least 1, got {value}")
+            cli.fail(f"{name} must be at least 1, got {value}")
+    if args.worlds == []:
+        cli.fail("--worlds needs at least one count")
     if args.warmup < 0:
-        raise SystemExit(f"--warmup must be non-negative, got {args.warmup}")
+        cli.fail(f"--warmup must be non-negative, got {args.warmup}")
     if args.out:
         with cli.checked("--out"):
-            Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+            args.out.parent.mkdir(parents=True, exist_ok=True)
     cli.check_device(args.device)
     device = str(wp.get_device(args.device))
     worlds = args.worlds or ([1024, 4096, 8192, 16384] if wp.get_device(device).is_cuda else [4])
@@ -261,12 +278,12 @@ def main(argv: list[str] | None = None) -> dict:
     env = environment(device)
     print(f"settings: {settings}\nenvironment: {env}", flush=True)
     results = []
-    if not args.no_newton:
+    if args.newton:
         for n in worlds:
             r = bench_newton(cfg, n, device, args)
             print(f"  newton {r['device']} {n} worlds: {r['steps_per_s']:,.0f} steps/s", flush=True)
             results.append(r)
-    if not args.no_mujoco:
+    if args.mujoco:
         r = bench_mujoco(cfg, args)
         print(f"  mujoco {r['device']} {r['worlds']} worlds: {r['steps_per_s']:,.0f} steps/s", flush=True)
         print(f"    control: {r['control']}", flush=True)
@@ -274,10 +291,10 @@ def main(argv: list[str] | None = None) -> dict:
     print("\n" + table(results))
     out = dict(settings=settings, environment=env, results=results)
     if args.out:
-        Path(args.out).write_text(jsonio.dumps(out, indent=1))
+        args.out.write_text(jsonio.dumps(out, indent=1))
         print(f"\nwrote {args.out}")
     return out
 
 
 if __name__ == "__main__":
-    cli.run(main)
+    cli.run(lambda: main(cli.parse(Args, description=__doc__.split("\n\n")[0])))

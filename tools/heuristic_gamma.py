@@ -10,16 +10,25 @@ strictly between, for the configured bounds and for the training range [0.9, 1.3
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-if str(REPO) not in sys.path:
-    sys.path.insert(0, str(REPO))
+from cassie_warp import cli
+
+
+@dataclass
+class Args:
+    worlds: int = 4096
+    """Worlds per command distribution."""
+    steps: int = 600
+    """Policy steps per command distribution."""
+    out: Path | None = None
+    """Write the shares as JSON here."""
+    verbose: bool = False
+    """Also print the libraries' messages (Warp's module loads, warnings)."""
 
 
 def touchdown_gammas(commands: dict, bounds: tuple[float, float], worlds: int, steps: int, seed: int = 0) -> np.ndarray:
@@ -57,7 +66,7 @@ def shares(g: np.ndarray, bounds: tuple[float, float]) -> dict:
     lo, hi = bounds
     at_one = np.isclose(g, 1.0, atol=1e-6)
     return {
-        "touchdowns": int(len(g)),
+        "touchdowns": len(g),
         "at_1": float(at_one.mean()),
         "at_low_bound": float(np.isclose(g, lo, atol=1e-6).mean()),
         "at_high_bound": float(np.isclose(g, hi, atol=1e-6).mean()),
@@ -66,20 +75,14 @@ def shares(g: np.ndarray, bounds: tuple[float, float]) -> dict:
     }
 
 
-def main(argv=None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--worlds", type=int, default=4096)
-    parser.add_argument("--steps", type=int, default=600)
-    parser.add_argument("--out", type=Path, default=None)
-    args = parser.parse_args(argv)
+def main(args: Args) -> dict:
     if args.worlds < 1 or args.steps < 1:
-        parser.error("--worlds and --steps must be positive")
+        cli.fail("--worlds and --steps must be positive")
     import warp as wp
 
     from cassie_warp.config import CommandCfg
     from cassie_warp.evaluation.protocol import RANDOM_RANGES
 
-    wp.config.log_level = wp.LOG_WARNING
     wp.set_device("cpu")
     distributions = {"training": {}}
     for label, d_length, d_angle in RANDOM_RANGES:
@@ -106,4 +109,4 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(lambda: main(cli.parse(Args, description=__doc__)))

@@ -7,10 +7,29 @@ samples and against training wall-clock.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
+
+import tyro
+
+from cassie_warp import cli
+
+
+@dataclass
+class Args:
+    runs: Annotated[
+        list[Path], tyro.conf.Positional, tyro.conf.arg(metavar="RUN [RUN ...]", help_behavior_hint="(required)")
+    ]
+    """Run folders (or metrics.jsonl files)."""
+    out: Path
+    """The PNG to write."""
+    labels: list[str] | None = None
+    """One legend label per run (default: the run folders' names)."""
+    verbose: bool = False
+    """Also print the libraries' messages (warnings)."""
 
 
 def read_metrics(run: Path) -> list[dict]:
@@ -27,19 +46,14 @@ def _num(value, then=lambda v: v) -> float:
     return math.nan if value is None else then(value)
 
 
-def main(argv=None) -> Path:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("runs", type=Path, nargs="+", help="run folders (or metrics.jsonl files)")
-    parser.add_argument("--labels", nargs="*", default=None)
-    parser.add_argument("--out", type=Path, required=True)
-    args = parser.parse_args(argv)
+def main(args: Args) -> Path:
+    if not args.runs:
+        cli.fail("give at least one run")
     labels = args.labels or [r.name if r.is_dir() else r.parent.name for r in args.runs]
     if len(labels) != len(args.runs):
-        parser.error("give one label per run")
-    try:
+        cli.fail("give one label per run")
+    with cli.checked():
         data = [read_metrics(r) for r in args.runs]
-    except FileNotFoundError as exc:
-        parser.exit(2, f"plot_training: {exc}\n")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -72,4 +86,4 @@ def main(argv=None) -> Path:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(lambda: main(cli.parse(Args, description=__doc__)))

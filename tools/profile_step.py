@@ -10,19 +10,30 @@ give the environment's overhead as the graph runs it.
 
 from __future__ import annotations
 
-import argparse
-import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-if str(REPO) not in sys.path:
-    sys.path.insert(0, str(REPO))
+from cassie_warp import cli
 
 PHYSICS_STAGES = (
     "kinematics", "com_pos", "crb", "factor_m", "collision", "make_constraint", "transmission",
     "fwd_velocity", "fwd_actuation", "fwd_acceleration", "solve", "euler",
 )  # fmt: skip
+
+
+@dataclass
+class Args:
+    worlds: int = 8192
+    """Number of worlds."""
+    device: str = "cuda:0"
+    """Warp device."""
+    repeats: int = 20
+    """Timed calls of each stage."""
+    out: Path | None = None
+    """Write the timings as JSON here."""
+    verbose: bool = False
+    """Also print the libraries' messages (Warp's module loads, warnings)."""
 
 
 def timed(fn, repeats: int, sync) -> float:
@@ -34,30 +45,24 @@ def timed(fn, repeats: int, sync) -> float:
     return (time.perf_counter() - t0) / repeats
 
 
-def main(argv=None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--worlds", type=int, default=8192)
-    parser.add_argument("--device", default="cuda:0")
-    parser.add_argument("--repeats", type=int, default=20)
-    parser.add_argument("--out", type=Path, default=None)
-    args = parser.parse_args(argv)
+def main(args: Args) -> dict:
     if args.worlds < 1 or args.repeats < 1:
-        parser.error("--worlds and --repeats must be positive")
+        cli.fail("--worlds and --repeats must be positive")
+    cli.check_device(args.device)
 
     import mujoco_warp as mjw
     import torch
     import warp as wp
+    from rsl_rl.models import RNNModel
+    from tensordict import TensorDict
 
     from cassie_warp.config import footstep_env_cfg
     from cassie_warp.env import CassieFootstepEnv
     from cassie_warp.rl import PPOCfg, _model_cfg
-    from rsl_rl.models import RNNModel
-    from tensordict import TensorDict
 
-    wp.config.log_level = wp.LOG_WARNING
     env = CassieFootstepEnv(footstep_env_cfg(num_envs=args.worlds), device=args.device)
     device = env.wp_device
-    sync = lambda: wp.synchronize_device(device)  # noqa: E731
+    sync = lambda: wp.synchronize_device(device)
     actions = torch.zeros(args.worlds, env.num_actions, device=env.device)
     for _ in range(3):
         env.step(actions)
@@ -93,4 +98,4 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(lambda: main(cli.parse(Args, description=__doc__)))

@@ -15,23 +15,51 @@ timestep. ``--torque-delay`` replaces the randomized delay range (equal bounds h
 
 from __future__ import annotations
 
-import argparse
-import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated, Literal
 
-REPO = Path(__file__).resolve().parents[1]
-if str(REPO) not in sys.path:
-    sys.path.insert(0, str(REPO))
+import tyro
+
+from cassie_warp import cli
 
 
-def run(args, physics_dt: float) -> dict:
+@dataclass
+class Args:
+    backend: Literal["newton", "mujoco"] = "mujoco"
+    """Simulator: newton (MuJoCo Warp on --device) or mujoco (C MuJoCo)."""
+    device: str | None = None
+    """Newton's device (mujoco runs on the CPU)."""
+    worlds: int = 256
+    """Number of worlds."""
+    steps: int = 300
+    """Policy steps."""
+    physics_dt: list[float] = field(default_factory=lambda: [0.0025, 0.00125, 0.001])
+    """Physics timesteps [s] to compare."""
+    policy: Path | None = None
+    """Checkpoint or export that acts (default: flailing actions)."""
+    action_noise: float = 0.5
+    """Std of the noise added to the policy's actions."""
+    hold: int = 4
+    """Policy steps each random action is held."""
+    torque_delay: Annotated[tuple[float, float] | None, tyro.conf.arg(metavar="LO HI")] = None
+    """Range of the randomized torque delay [s] (default: the training configuration's)."""
+    seed: int = 0
+    """Seed of the environment and of the actions."""
+    out: Path | None = None
+    """JSON file for the rows."""
+    verbose: bool = False
+    """Also print the libraries' messages (Warp's module loads, warnings)."""
+
+
+def run(args: Args, physics_dt: float) -> dict:
     import torch
     import warp as wp
 
     from cassie_warp.config import footstep_env_cfg
-    from cassie_warp.policy import load_policy
     from cassie_warp.env import CassieFootstepEnv
+    from cassie_warp.policy import load_policy
 
     cfg = footstep_env_cfg(num_envs=args.worlds)
     cfg.seed = args.seed
@@ -85,32 +113,15 @@ def run(args, physics_dt: float) -> dict:
     }
 
 
-def main(argv=None) -> list[dict]:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--backend", choices=("newton", "mujoco"), default="mujoco")
-    parser.add_argument("--device", default=None, help="Newton's device (mujoco runs on the CPU)")
-    parser.add_argument("--worlds", type=int, default=256)
-    parser.add_argument("--steps", type=int, default=300, help="policy steps")
-    parser.add_argument("--physics-dt", type=float, nargs="+", default=[0.0025, 0.00125, 0.001])
-    parser.add_argument("--policy", type=Path, default=None, help="checkpoint or export; default: flailing actions")
-    parser.add_argument("--action-noise", type=float, default=0.5, help="std of noise added to the policy's actions")
-    parser.add_argument("--hold", type=int, default=4, help="policy steps each random action is held")
-    parser.add_argument(
-        "--torque-delay", type=float, nargs=2, metavar=("LO", "HI"), default=None,
-        help="range of the randomized torque delay [s] (default: the training configuration's)",
-    )  # fmt: skip
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=None, help="JSON file for the rows")
-    args = parser.parse_args(argv)
-    if args.worlds < 1 or args.steps < 1 or args.hold < 1 or min(args.physics_dt) <= 0:
-        parser.error("--worlds, --steps, --hold and every --physics-dt must be positive")
+def main(args: Args) -> list[dict]:
+    if args.worlds < 1 or args.steps < 1 or args.hold < 1 or min(args.physics_dt, default=0) <= 0:
+        cli.fail("--worlds, --steps, --hold and every --physics-dt must be positive")
     if args.torque_delay is not None and not 0 <= args.torque_delay[0] <= args.torque_delay[1]:
-        parser.error("--torque-delay needs 0 <= LO <= HI")
+        cli.fail("--torque-delay needs 0 <= LO <= HI")
     if args.policy is not None and not args.policy.is_file():
-        parser.error(f"--policy: file not found: {args.policy}")
-    import warp as wp
-
-    wp.config.log_level = wp.LOG_WARNING
+        cli.fail(f"--policy: file not found: {args.policy}")
+    if args.device is not None:
+        cli.check_device(args.device)
     rows = []
     for dt in args.physics_dt:
         row = run(args, dt)
@@ -132,4 +143,4 @@ def main(argv=None) -> list[dict]:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(lambda: main(cli.parse(Args, description=__doc__)))

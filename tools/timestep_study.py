@@ -20,15 +20,15 @@ randomization used in training).
 
 from __future__ import annotations
 
-import argparse
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Literal
 
 import mujoco
 import numpy as np
 
-from cassie_warp import jsonio, robot
+from cassie_warp import cli, jsonio, robot
 from cassie_warp.mjcf.build import MODEL_XML, test_stand_xml
 
 POLICY_DT = 0.025
@@ -74,6 +74,26 @@ CASES = {
     "march": dict(stand=False, duration=1.0, targets=march_targets),
     "march_stand": dict(stand=True, duration=1.0, targets=march_targets),
 }
+
+
+@dataclass
+class Args:
+    quick: bool = False
+    """Few settings, short motions (a smoke run)."""
+    newton: bool = True
+    """Confirm the cheapest acceptable settings in Newton."""
+    newton_candidates: int = 3
+    """Acceptable settings to confirm in Newton."""
+    newton_cases: list[Literal[tuple(CASES)]] = field(default_factory=lambda: ["fall"])  # type: ignore[valid-type]
+    """Motions to confirm."""
+    newton_duration: float = 0.25
+    """Length of the Newton runs [s]."""
+    newton_worlds: int = 2
+    """Worlds of the Newton runs (world 0 is recorded)."""
+    out: Path | None = None
+    """Write the results as JSON here."""
+    verbose: bool = False
+    """Also print the libraries' messages (Warp's module loads, warnings)."""
 
 
 def load_model(stand: bool, setting: Setting, mass_scale: float = 1.0) -> mujoco.MjModel:
@@ -316,17 +336,9 @@ def newton_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="few settings, short motions (a smoke run)")
-    parser.add_argument("--no-newton", action="store_true", help="skip the confirmation runs in Newton")
-    parser.add_argument("--newton-candidates", type=int, default=3, help="acceptable settings to confirm in Newton")
-    parser.add_argument("--newton-cases", nargs="+", default=["fall"], choices=list(CASES), help="motions to confirm")
-    parser.add_argument("--newton-duration", type=float, default=0.25, help="length of the Newton runs [s]")
-    parser.add_argument("--newton-worlds", type=int, default=2)
-    parser.add_argument("--out", help="write the results as JSON here")
-    args = parser.parse_args(argv)
-
+def main(args: Args) -> dict:
+    if not args.newton_cases:
+        cli.fail("--newton-cases needs at least one motion")
     if args.quick:
         grid = [(dt, it, ls) for dt in (0.0005, 0.0025) for it, ls in ((4, 4), (100, 50))]
         settings = [Setting(i, dt, it, ls) for i in INTEGRATORS for dt, it, ls in grid]
@@ -346,7 +358,7 @@ def main(argv: list[str] | None = None) -> dict:
         sweep=rows,
     )
     print("\n" + sweep_table(rows))
-    if not args.no_newton:
+    if args.newton:
         candidates = [REFERENCE] + pick_candidates(rows, newton_candidates)
         if len(candidates) > 1:
             # Newton's own default integrator, on the cheapest candidate.
@@ -357,10 +369,10 @@ def main(argv: list[str] | None = None) -> dict:
         print("\n" + newton_table(results["newton"]))
     if args.out:
         # A diverged case's deviations are infinite: null in the file, beside its "finite": false.
-        Path(args.out).write_text(jsonio.dumps(results, indent=1))
+        args.out.write_text(jsonio.dumps(results, indent=1))
         print(f"\nwrote {args.out}")
     return results
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(lambda: main(cli.parse(Args, description=__doc__.split("\n\n")[0])))
