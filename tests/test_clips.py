@@ -2,6 +2,7 @@
 run going. The clip's renderer is replaced by a small script that writes a real MP4, so that these
 tests need no OpenGL (tests/test_play.py renders for real)."""
 
+import io
 import textwrap
 from pathlib import Path
 
@@ -50,7 +51,7 @@ def fake_play(tmp_path):
 
 def test_the_gif_holds_every_frame():
     frames = np.stack([np.full((8, 10, 3), v, dtype=np.uint8) for v in (0, 120, 250)])
-    gif = Image.open(__import__("io").BytesIO(gif_bytes(frames, fps=10)))
+    gif = Image.open(io.BytesIO(gif_bytes(frames, fps=10)))
     assert gif.format == "GIF" and gif.size == (10, 8) and gif.n_frames == 3
     assert gif.info["duration"] == 100
 
