@@ -28,6 +28,9 @@ NO_GL_HINT = (
 )
 
 
+NO_ENCODER = "writing an MP4 needs an encoder: pip install imageio-ffmpeg, or put ffmpeg on PATH"
+
+
 class RenderUnavailable(RuntimeError):
     pass
 
@@ -68,6 +71,16 @@ def ffmpeg_executable() -> str | None:
         return shutil.which("ffmpeg")
 
 
+def why_no_mp4() -> str | None:
+    """Why no MP4 of offscreen frames can be written here (no encoder, no offscreen OpenGL), or
+    None; sets MUJOCO_GL like ``pick_gl_backend``."""
+    if ffmpeg_executable() is None:
+        return NO_ENCODER
+    if pick_gl_backend() is None:
+        return f"no OpenGL backend renders offscreen here (tried egl and osmesa): {NO_GL_HINT}"
+    return None
+
+
 def offscreen_renderer(model, width: int, height: int):
     """``mujoco.Renderer`` of ``model`` (its offscreen buffer grown to the frame size), or
     RenderUnavailable naming what is missing. Close it before exit: EGL's context otherwise
@@ -93,9 +106,7 @@ class Mp4Writer:
             raise ValueError(f"an H.264 frame needs an even width and height, got {width}x{height}")
         ffmpeg = ffmpeg_executable()
         if ffmpeg is None:
-            raise RenderUnavailable(
-                "writing an MP4 needs an encoder: pip install imageio-ffmpeg, or put ffmpeg on PATH"
-            )
+            raise RenderUnavailable(NO_ENCODER)
         self.path, self.width, self.height, self.frames = Path(path), width, height, 0
         self.path.parent.mkdir(parents=True, exist_ok=True)
         cmd = [ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24"]

@@ -177,7 +177,7 @@ def walk(env, policy, steps: int, stride: int, scene, output, log) -> int:
 
 def main(args: PlayArgs, started: float | None = None) -> dict:
     """Walk, show, and print the summary; ``started`` is when the run began (default: now)."""
-    from cassie_warp.render import NO_GL_HINT, ffmpeg_executable, has_display, pick_gl_backend
+    from cassie_warp.render import has_display, why_no_mp4
 
     t0 = time.perf_counter() if started is None else started
     # Importing mujoco reads MUJOCO_GL once, and the configuration imports mujoco: the output
@@ -188,10 +188,9 @@ def main(args: PlayArgs, started: float | None = None) -> dict:
     else:
         if args.out.suffix.lower() != ".mp4" or args.out.is_dir():
             cli.fail(f"--out must be an .mp4 file, got {args.out}")
-        if ffmpeg_executable() is None:
-            cli.fail("writing an MP4 needs an encoder: pip install imageio-ffmpeg, or put ffmpeg on PATH")
-        if pick_gl_backend() is None:
-            cli.fail(f"no OpenGL backend renders offscreen here (tried egl and osmesa): {NO_GL_HINT}")
+        problem = why_no_mp4()
+        if problem is not None:
+            cli.fail(problem)
 
     from cassie_warp.config import ClockCfg, CommandCfg, footstep_env_cfg
 

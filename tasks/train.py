@@ -175,18 +175,13 @@ def report_resumed_settings(args: TrainArgs) -> None:
         print("the checkpoint's run settings are kept")
 
 
-def rank_is_zero() -> bool:
-    return distributed_rank()[0] == 0
-
-
 def check_clips_can_render() -> None:
     """--video-interval fails here, before any simulator exists, where no clip could be written."""
-    from cassie_warp.render import NO_GL_HINT, ffmpeg_executable, pick_gl_backend
+    from cassie_warp.render import why_no_mp4
 
-    if ffmpeg_executable() is None:
-        raise SystemExit("--video-interval: writing an MP4 needs an encoder: pip install imageio-ffmpeg, or put ffmpeg on PATH")
-    if pick_gl_backend() is None:
-        raise SystemExit(f"--video-interval: no OpenGL backend renders offscreen here (tried egl and osmesa): {NO_GL_HINT}")
+    problem = why_no_mp4()
+    if problem is not None:
+        raise SystemExit(f"--video-interval: {problem}")
 
 
 def resolve_defaults(args: TrainArgs) -> TrainArgs:
@@ -233,7 +228,7 @@ def main(args: TrainArgs) -> Path:
         args.video.validate()
     if args.video_interval < 0:
         raise SystemExit(f"--video-interval must be >= 0 (0: no clips), got {args.video_interval}")
-    if args.video_interval and rank_is_zero():
+    if args.video_interval and distributed_rank()[0] == 0:
         check_clips_can_render()
     if args.resume is not None:
         from cassie_warp.rl import check_compatible, interface_signature, read_checkpoint
