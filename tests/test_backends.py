@@ -9,9 +9,9 @@ import torch
 from helpers import load_script
 
 from cassie_warp.config import footstep_env_cfg
+from cassie_warp.env import CassieFootstepEnv
 from cassie_warp.policy import load_policy
 from cassie_warp.rl import read_checkpoint
-from cassie_warp.env import CassieFootstepEnv
 from cassie_warp.sim import MujocoOptions
 
 REPO = Path(__file__).resolve().parents[1]
@@ -98,8 +98,10 @@ def test_thread_count_changes_speed_not_the_first_iteration(tmp_path):
         args = tiny_args(tmp_path / str(threads), "mujoco", threads=threads, torch_threads=threads, max_iterations=1)
         checkpoint = train.main(args)
         states.append(read_checkpoint(checkpoint)["actor_state_dict"])
+    # The rollout is bit-identical (test above); torch may split the update's sums per thread
+    # count, which moves weights by a few float32 ulps on some CPUs and by nothing on others.
     for key, value in states[0].items():
-        torch.testing.assert_close(states[1][key], value, rtol=0, atol=0, msg=key)
+        torch.testing.assert_close(states[1][key], value, rtol=1e-6, atol=1e-7, msg=key)
 
 
 def test_without_cuda_the_cpu_backend_is_chosen_and_said(capsys):
