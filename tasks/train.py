@@ -218,7 +218,23 @@ def resolve_defaults(args: TrainArgs) -> TrainArgs:
     return args
 
 
+def close_process_group() -> None:
+    """Destroy a multi-process run's group while the interpreter is whole: gloo threads still
+    holding tensors at interpreter exit abort the process (SIGABRT) after a finished run."""
+    dist = sys.modules.get("torch.distributed")
+    if dist is not None and dist.is_available() and dist.is_initialized():
+        dist.destroy_process_group()
+
+
 def main(args: TrainArgs) -> Path:
+    """Train and return the last checkpoint's path."""
+    try:
+        return run_training(args)
+    finally:
+        close_process_group()
+
+
+def run_training(args: TrainArgs) -> Path:
     args = resolve_defaults(args)
     # Bad values and checkpoints fail here, before any simulator or GPU memory exists.
     with cli.checked():

@@ -12,7 +12,7 @@ import torch
 REPO = Path(__file__).resolve().parents[1]
 
 WORKER = r"""
-import json, sys, torch
+import json, os, sys, torch
 sys.path.insert(0, {repo!r})
 import importlib.util
 spec = importlib.util.spec_from_file_location("train_task", {train!r})
@@ -36,7 +36,8 @@ def init(self, *a, **k):
     self.alg.update = lambda *x, **y: recording_update(self, *x, **y)
 rl.CassieRunner.__init__ = init
 train.main(args)
-rank = torch.distributed.get_rank()
+assert not torch.distributed.is_initialized()  # closed before exit, where gloo could abort
+rank = int(os.environ["RANK"])
 with open({out!r} + f".{{rank}}.json", "w") as f:
     json.dump({{"params": snapshots, "seed": args.env.seed}}, f)
 """
