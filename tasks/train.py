@@ -228,10 +228,11 @@ def close_process_group() -> None:
 
 def main(args: TrainArgs) -> Path:
     """Train and return the last checkpoint's path."""
-    try:
-        return run_training(args)
-    finally:
-        close_process_group()
+    checkpoint = run_training(args)
+    # Only after a finished run: on an error a peer may still wait in a collective, and tearing
+    # the group down under it can hang where exiting does not.
+    close_process_group()
+    return checkpoint
 
 
 def run_training(args: TrainArgs) -> Path:
