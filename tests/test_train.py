@@ -217,14 +217,15 @@ SNAPSHOT = REPO / "assets" / "policies" / "wip" / "base_gpu" / "model.pt"
 
 @pytest.mark.skipif(not SNAPSHOT.is_file(), reason="no committed base snapshot")
 def test_the_committed_snapshot_still_resumes_and_acts(tmp_path):
-    """The snapshot written before the simulators moved into cassie_warp.sim: its settings, its
-    sample count and its policy are usable as they are."""
+    """The committed snapshot: its settings, its sample count (the one its progress.json states)
+    and its policy are usable as they are on both backends."""
     from cassie_warp.env import CassieFootstepEnv
     from cassie_warp.config import footstep_env_cfg
 
     args = train.parse_args(["--resume", str(SNAPSHOT), "--run-dir", str(tmp_path), "--device", "cpu"])
     assert args.num_envs == 4096 and args.env.sim.physics_dt == pytest.approx(0.00125)
-    assert read_checkpoint(SNAPSHOT)["infos"]["samples"] == 75_534_336
+    progress = json.loads((SNAPSHOT.parent / "progress.json").read_text())
+    assert read_checkpoint(SNAPSHOT)["infos"]["samples"] == progress["samples"] > 75_000_000
     policy = load_policy(SNAPSHOT)
     for backend in ("newton", "mujoco"):
         env = CassieFootstepEnv(footstep_env_cfg(play=True, num_envs=2), device="cpu", backend=backend)
