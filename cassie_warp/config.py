@@ -136,8 +136,10 @@ class RewardCfg:
     """Foot force [N] at which the swing-force penalty saturates."""
     speed_scale: float = 2.0
     """Foot speed [m/s] at which the stance-speed penalty saturates."""
-    step_error_scale: float = 2.0
-    """Decay of the sparse step reward per metre of step error."""
+    step_error_scale: float = 10.0
+    """Decay of the sparse step reward per metre of step error. The progress term pays about
+    6 per metre a straight step lands long; the paper's decay of 2 takes back at most 6, so
+    overshooting never costs and training drifts to ever longer steps (docs/RESULTS.md)."""
     progress_gain: float = 100.0
     """The progress term is this times the distance gained toward the target in one policy step [m]."""
 

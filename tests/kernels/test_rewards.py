@@ -87,3 +87,38 @@ def test_step_reward_only_at_touchdown():
     assert rewards.step_term(0, 0.3, 2.0) == 0.0
     assert rewards.step_term(1, 0.0, 2.0) == pytest.approx(1.0)
     assert rewards.step_term(1, 0.25, 2.0) == pytest.approx(math.exp(-0.5), abs=1e-6)
+
+
+def straight_walk_return(stride_error: float, step_error_scale: float, stride: float = 0.3, steps_per_td: int = 16):
+    """Weighted progress + step reward per touchdown of a straight walk whose every same-side step
+    lands ``stride_error`` past its target (target = the foot's touchdown + ``stride``), the
+    pelvis moving evenly between the feet."""
+    cfg = RewardCfg()
+    actual = stride + stride_error
+    touchdowns = 12
+    # Touchdown k of the walk: foot k % 2 lands at k * actual / 2; its target was set by its
+    # previous touchdown, two before.
+    feet = [k * actual / 2 for k in range(touchdowns)]
+    targets = [feet[k] + stride for k in range(touchdowns)]
+    total = 0.0
+    for k in range(2, touchdowns - 1):
+        error = abs(feet[k] - targets[k - 2])
+        total += cfg.step * rewards.step_term(1, float(error), step_error_scale)
+        mid = 0.5 * (targets[k] + targets[k - 1])
+        for i in range(steps_per_td):
+            prev = feet[k] - actual / 4 + actual / 2 * i / steps_per_td
+            now = prev + actual / 2 / steps_per_td
+            total += cfg.pelvis_progress * rewards.pelvis_progress_term(
+                wp.vec2(prev, 0.0), wp.vec2(now, 0.0), wp.vec2(mid, 0.0), wp.vec2(0.0, 0.0), False, cfg.progress_gain
+            )
+    return total / (touchdowns - 3)
+
+
+@pytest.mark.parametrize("overshoot", [0.03, 0.1, 0.2])
+def test_overshooting_the_target_does_not_pay(overshoot):
+    # The progress term pays for every metre the pelvis covers, so a longer step earns progress; the
+    # default step reward must take back more than that, or training drifts to ever longer steps.
+    on_target = straight_walk_return(0.0, RewardCfg().step_error_scale)
+    assert straight_walk_return(overshoot, RewardCfg().step_error_scale) < on_target - 0.05
+    # With the paper's decay of 2 per metre the same overshoot earns more than stepping on target.
+    assert straight_walk_return(overshoot, 2.0) > straight_walk_return(0.0, 2.0)
