@@ -103,7 +103,7 @@ def straight_walk_return(stride_error: float, step_error_scale: float, stride: f
     total = 0.0
     for k in range(2, touchdowns - 1):
         error = abs(feet[k] - targets[k - 2])
-        total += cfg.step * rewards.step_term(1, float(error), step_error_scale)
+        total += cfg.step * rewards.step_term(1, error, step_error_scale)
         mid = 0.5 * (targets[k] + targets[k - 1])
         for i in range(steps_per_td):
             prev = feet[k] - actual / 4 + actual / 2 * i / steps_per_td
