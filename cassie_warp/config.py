@@ -142,10 +142,17 @@ class RewardCfg:
     overshooting never costs and training drifts to ever longer steps (docs/RESULTS.md)."""
     progress_gain: float = 100.0
     """The progress term is this times the distance gained toward the target in one policy step [m]."""
+    progress_charges_jump: bool = True
+    """Take the distance before each policy step to the previous step's target, so that a target's
+    jump at a touchdown is charged back: progress becomes a difference of potentials and a step
+    landing long earns no extra progress. False: both distances to the current target (the paper),
+    under which steps already about 0.15 m long gain by growing (docs/RESULTS.md)."""
 
     def validate(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
+            if isinstance(v, bool):
+                continue
             if not math.isfinite(v) or v < 0:
                 raise ValueError(f"rewards.{f.name} must be finite and non-negative, got {v}")
         for name in ("force_scale", "speed_scale"):

@@ -162,7 +162,7 @@ class CassieFootstepEnv(EnvReports, CommandInputs, VecEnv):
             events.init_targets,
             dim=self.num_envs,
             inputs=[sim.world_mask, sim.foot_pos, b.foot_cmd, b.heading, sim.qpos, sim.qvel],
-            outputs=[b.target, b.prev_pelvis_pos, b.prev_pelvis_vel],
+            outputs=[b.target, b.prev_pelvis_pos, b.prev_pelvis_vel, b.prev_mid_target],
         )
 
     def _compute_observations(self) -> None:
@@ -273,6 +273,7 @@ class CassieFootstepEnv(EnvReports, CommandInputs, VecEnv):
                 b.prev_torque,
                 b.prev_pelvis_pos,
                 b.prev_pelvis_vel,
+                b.prev_mid_target,
                 b.episode_step,
                 b.episode_terms,
                 b.reward,

@@ -46,6 +46,7 @@ class EnvBuffers:
     prev_torque: wp.array  # (N, 10) joint torque at the end of the previous policy step [N·m]
     prev_pelvis_pos: wp.array  # (N,) vec3
     prev_pelvis_vel: wp.array  # (N,) vec3
+    prev_mid_target: wp.array  # (N,) vec2 midpoint of the two feet's targets at the previous policy step
     # Episode
     episode_step: wp.array  # (N,) int policy steps since the reset
     reward: wp.array  # (N,) reward of this step
@@ -67,7 +68,7 @@ class EnvBuffers:
 
     @classmethod
     def allocate(cls, n: int, num_terms: int) -> EnvBuffers:
-        vec2 = {"pending_cmd", "last_cmd", "cmd_average", "constant_cmd", "increment"}
+        vec2 = {"pending_cmd", "last_cmd", "cmd_average", "constant_cmd", "increment", "prev_mid_target"}
         vec2_pair = {"foot_cmd", "target", "touchdown_pos"}
         vec3 = {"prev_pelvis_pos", "prev_pelvis_vel"}
         ints = {"episode_step", "unstable", "gamma_rule"}

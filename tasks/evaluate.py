@@ -1,6 +1,6 @@
 """Evaluate a footstep policy with the paper's protocol, many worlds in parallel.
 
-    python tasks/evaluate.py --policy assets/policies/wip/base_gpu/model.pt --all --device cuda:0
+    python tasks/evaluate.py --policy assets/policies/base.pt --all --device cuda:0
     python tasks/evaluate.py --policy runs/x/model_1499.pt --experiments sweep random --out results/x
     python tasks/evaluate.py --policy p.pt --experiments sweep --sweep.spacing 0.1 --reference-physics
     python tasks/evaluate.py --policy p.pt --report-only          # rebuild report.md from the JSON files

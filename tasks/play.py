@@ -32,7 +32,7 @@ if str(REPO) not in sys.path:
 
 from cassie_warp import cli  # noqa: E402
 
-SNAPSHOT = Path("assets/policies/wip/base_gpu/model.pt")
+SNAPSHOT = Path("assets/policies/base.pt")
 DEFAULT_SECONDS = 10.0
 MAX_WORLDS = 16
 
@@ -45,7 +45,7 @@ class PlayArgs:
     policy: Path | None = None
     """Policy: a training checkpoint (model_*.pt), an export (policy.pt, policy.onnx) or a run folder
     (its newest checkpoint). Default: the newest model_*.pt under runs/, else the committed
-    snapshot assets/policies/wip/base_gpu/model.pt."""
+    policy assets/policies/base.pt."""
     commands: Literal["constant", "sequence", "random", "file"] | None = None
     """What to walk: constant (--length, --angle), sequence (the paper's varying step lengths,
     straight ahead), random (random increments, --random-range) or file (--steps-file).
@@ -95,7 +95,7 @@ def default_policy() -> tuple[Path, str]:
     found = [p for p in (REPO / "runs").glob("*/model_*.pt") if p.stem.removeprefix("model_").isdigit()]
     if found:
         return max(found, key=lambda p: p.stat().st_mtime), "the newest checkpoint under runs/"
-    return REPO / SNAPSHOT, "the committed snapshot; no checkpoint under runs/"
+    return REPO / SNAPSHOT, "the committed base policy; no checkpoint under runs/"
 
 
 def _check_numbers(args: PlayArgs, policy_rate: int) -> None:

@@ -267,7 +267,7 @@ def test_viewer_without_a_display_is_refused(capsys, monkeypatch, no_simulator):
 def test_default_policy_is_the_newest_checkpoint_under_runs(tmp_path, monkeypatch):
     monkeypatch.setattr(play, "REPO", tmp_path)
     path, why = play.default_policy()
-    assert path == tmp_path / play.SNAPSHOT and "snapshot" in why
+    assert path == tmp_path / play.SNAPSHOT and "committed base policy" in why
     for i, name in enumerate(("a/model_10.pt", "b/model_2.pt", "b/model_best.pt")):
         f = tmp_path / "runs" / name
         f.parent.mkdir(parents=True, exist_ok=True)

@@ -236,6 +236,7 @@ def init_targets(
     target_out: wp.array2d[wp.vec2],
     prev_pelvis_pos_out: wp.array[wp.vec3],
     prev_pelvis_vel_out: wp.array[wp.vec3],
+    prev_mid_target_out: wp.array[wp.vec2],
 ):
     """After a reset, each foot's target is its position plus its command, as after a touchdown."""
     w = wp.tid()
@@ -244,5 +245,6 @@ def init_targets(
     for foot in range(2):
         xy = wp.vec2(foot_pos_in[w, foot][0], foot_pos_in[w, foot][1])
         target_out[w, foot] = xy + command_offset(foot_cmd_in[w, foot], heading_in[w])
+    prev_mid_target_out[w] = 0.5 * (target_out[w, 0] + target_out[w, 1])
     prev_pelvis_pos_out[w] = wp.vec3(qpos_in[w, 0], qpos_in[w, 1], qpos_in[w, 2])
     prev_pelvis_vel_out[w] = wp.vec3(qvel_in[w, 0], qvel_in[w, 1], qvel_in[w, 2])

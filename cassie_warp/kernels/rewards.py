@@ -34,6 +34,7 @@ class RewardParams:
     speed_scale: float
     step_error_scale: float
     progress_gain: float
+    progress_charges_jump: int
     small_step: float
     kappa_gain: float
     substeps: float
@@ -79,14 +80,23 @@ def smoothness_term(l1_change: float, gain: float) -> float:
 def pelvis_progress_term(
     pelvis_prev: wp.vec2,
     pelvis_now: wp.vec2,
+    target_prev: wp.vec2,
     target: wp.vec2,
     heading_vel: wp.vec2,
     small_step: bool,
     gain: float,
+    charges_jump: int,
 ) -> float:
-    """gain x (distance to the target gained this step); stepping in place rewards a still pelvis."""
+    """gain x (distance to the target gained this step); stepping in place rewards a still pelvis.
+
+    With ``charges_jump`` the distance before the step is taken to the previous step's target, so
+    the term is a difference of potentials: the jump of the target at a touchdown is charged back,
+    and a step that lands long earns no more progress than one on target. Otherwise both distances
+    are taken to the current target and clamped, as in the paper."""
     if small_step:
         return 0.5 * (wp.exp(-3.0 * wp.abs(heading_vel[0])) + wp.exp(-3.0 * wp.abs(heading_vel[1])))
+    if charges_jump != 0:
+        return gain * (wp.length(pelvis_prev - target_prev) - wp.length(pelvis_now - target))
     gained = wp.length(pelvis_prev - target) - wp.length(pelvis_now - target)
     return wp.clamp(gain * gained, -2.0, 4.0)
 
@@ -123,6 +133,7 @@ def compute_rewards(
     prev_torque: wp.array2d[float],
     prev_pelvis_pos: wp.array[wp.vec3],
     prev_pelvis_vel: wp.array[wp.vec3],
+    prev_mid_target: wp.array[wp.vec2],
     episode_step: wp.array[int],
     episode_terms: wp.array2d[float],
     # Out:
@@ -174,8 +185,16 @@ def compute_rewards(
     heading_vel = rotate2(wp.vec2(vel[0], vel[1]), -heading)
     prev_xy = wp.vec2(prev_pelvis_pos[w][0], prev_pelvis_pos[w][1])
     terms[T_PROGRESS] = pelvis_progress_term(
-        prev_xy, wp.vec2(pelvis[0], pelvis[1]), mid, heading_vel, small, p.progress_gain
+        prev_xy,
+        wp.vec2(pelvis[0], pelvis[1]),
+        prev_mid_target[w],
+        mid,
+        heading_vel,
+        small,
+        p.progress_gain,
+        p.progress_charges_jump,
     )
+    prev_mid_target[w] = mid
     terms[T_STEP] = step_term(touchdown_in[w, 0], step_error_in[w, 0], p.step_error_scale) + step_term(
         touchdown_in[w, 1], step_error_in[w, 1], p.step_error_scale
     )

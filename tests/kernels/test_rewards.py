@@ -78,8 +78,22 @@ def progress_reference(prev, now, target, vel, small, gain=100.0):
     ],
 )
 def test_pelvis_progress(prev, now, target, vel, small):
-    got = rewards.pelvis_progress_term(wp.vec2(*prev), wp.vec2(*now), wp.vec2(*target), wp.vec2(*vel), small, 100.0)
+    t = wp.vec2(*target)
+    got = rewards.pelvis_progress_term(wp.vec2(*prev), wp.vec2(*now), t, t, wp.vec2(*vel), small, 100.0, 0)
     assert got == pytest.approx(progress_reference(prev, now, target, vel, small), abs=1e-4)
+
+
+def test_progress_charges_the_target_jump():
+    # The target jumps 0.2 m ahead while the pelvis gains 0.01 m: the paper's form pays the 0.01 m
+    # (measured to the new target), the potential form charges the jump back, unclamped.
+    prev, now, old, new = wp.vec2(0.0, 0.0), wp.vec2(0.01, 0.0), wp.vec2(0.5, 0.0), wp.vec2(0.7, 0.0)
+    paper = rewards.pelvis_progress_term(prev, now, old, new, wp.vec2(0.4, 0.0), False, 100.0, 0)
+    potential = rewards.pelvis_progress_term(prev, now, old, new, wp.vec2(0.4, 0.0), False, 100.0, 1)
+    assert paper == pytest.approx(1.0, abs=1e-4)
+    assert potential == pytest.approx(100.0 * (0.5 - 0.69), abs=1e-4)
+    # Without a jump the two forms agree.
+    same = rewards.pelvis_progress_term(prev, now, new, new, wp.vec2(0.4, 0.0), False, 100.0, 1)
+    assert same == pytest.approx(paper, abs=1e-4)
 
 
 def test_step_reward_only_at_touchdown():
@@ -89,7 +103,9 @@ def test_step_reward_only_at_touchdown():
     assert rewards.step_term(1, 0.25, 2.0) == pytest.approx(math.exp(-0.5), abs=1e-6)
 
 
-def straight_walk_return(stride_error: float, step_error_scale: float, stride: float = 0.3, steps_per_td: int = 16):
+def straight_walk_return(
+    stride_error: float, step_error_scale: float, stride: float = 0.3, steps_per_td: int = 16, charges_jump: int = 0
+):
     """Weighted progress + step reward per touchdown of a straight walk whose every same-side step
     lands ``stride_error`` past its target (target = the foot's touchdown + ``stride``), the
     pelvis moving evenly between the feet."""
@@ -105,11 +121,19 @@ def straight_walk_return(stride_error: float, step_error_scale: float, stride: f
         error = abs(feet[k] - targets[k - 2])
         total += cfg.step * rewards.step_term(1, error, step_error_scale)
         mid = 0.5 * (targets[k] + targets[k - 1])
+        prev_mid = 0.5 * (targets[k - 1] + targets[k - 2])
         for i in range(steps_per_td):
             prev = feet[k] - actual / 4 + actual / 2 * i / steps_per_td
             now = prev + actual / 2 / steps_per_td
             total += cfg.pelvis_progress * rewards.pelvis_progress_term(
-                wp.vec2(prev, 0.0), wp.vec2(now, 0.0), wp.vec2(mid, 0.0), wp.vec2(0.0, 0.0), False, cfg.progress_gain
+                wp.vec2(prev, 0.0),
+                wp.vec2(now, 0.0),
+                wp.vec2(prev_mid if i == 0 else mid, 0.0),
+                wp.vec2(mid, 0.0),
+                wp.vec2(0.0, 0.0),
+                False,
+                cfg.progress_gain,
+                charges_jump,
             )
     return total / (touchdowns - 3)
 
@@ -122,3 +146,18 @@ def test_overshooting_the_target_does_not_pay(overshoot):
     assert straight_walk_return(overshoot, RewardCfg().step_error_scale) < on_target - 0.05
     # With the paper's decay of 2 per metre the same overshoot earns more than stepping on target.
     assert straight_walk_return(overshoot, 2.0) > straight_walk_return(0.0, 2.0)
+
+
+@pytest.mark.parametrize("stride", [0.3, 0.8])
+def test_charged_jumps_make_overshoot_earn_no_progress(stride):
+    # With the jump charged back, the progress over a touchdown does not grow with the overshoot,
+    # so overshooting loses exactly the step reward, even far past where exp(-10 f) flattens.
+    cfg = RewardCfg()
+    for overshoot in (0.1, 0.3, 0.6):
+        with_progress = straight_walk_return(overshoot, cfg.step_error_scale, stride, charges_jump=1)
+        step_only = cfg.step * math.exp(-cfg.step_error_scale * overshoot)
+        on_target = straight_walk_return(0.0, cfg.step_error_scale, stride, charges_jump=1)
+        assert on_target - with_progress == pytest.approx(cfg.step - step_only, abs=1e-3)
+    # In the paper's form, past about 0.15 m the step reward flattens faster than progress grows:
+    # a policy already that far long gains by stepping longer still.
+    assert straight_walk_return(0.3, cfg.step_error_scale, stride) > straight_walk_return(0.15, cfg.step_error_scale, stride)
