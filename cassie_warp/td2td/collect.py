@@ -79,6 +79,9 @@ class CollectCfg:
     """Stop after the shard that passes this wall-clock budget (resume later)."""
     max_new_shards: int | None = None
     """Stop after writing this many shards in this invocation."""
+    next_obs_cells: int = 16
+    """Branches per reset state whose next-touchdown observation is kept for the state model,
+    drawn at random among those that reached it; the whole grid would cost 151 kB per state."""
     quiet: bool = False
     """No progress line."""
     env: EnvCfg = field(default_factory=_play_env_cfg)
@@ -302,9 +305,28 @@ def shard_arrays(
         "fell": grid_of(result.fell, False, bool),
         "reached": grid_of(result.reached, np.nan, np.float32),
     }
-    if result.next_obs is not None:
-        arrays["next_obs"] = grid_of(result.next_obs, np.nan, np.float32)
+    # The miss, not the reached offset, in half precision: it is small, so 16 bits keep it to
+    # about 0.1 mm, and it is the largest array of a shard.
+    arrays["miss"] = (arrays.pop("reached") - g.cell_xy().reshape(g.nx, g.ny, 2)).astype(np.float16)
+    if result.next_obs is not None and cfg.next_obs_cells > 0:
+        arrays["next_obs_cell"], arrays["next_obs"] = sample_next_obs(result, cells, state_id, cfg)
     return arrays
+
+
+def sample_next_obs(result: BranchResult, cells: np.ndarray, state_id, cfg: CollectCfg):
+    """(S, K) flat cells and (S, K, 42) next-touchdown observations of K branches per state that
+    reached their touchdown, drawn from the state's id so a resumed collection draws the same;
+    cell -1 and NaN pad a state with fewer."""
+    k = cfg.next_obs_cells
+    s, _, d = result.next_obs.shape
+    cell_out = np.full((s, k), -1, dtype=np.int16)
+    obs_out = np.full((s, k, d), np.nan, dtype=np.float32)
+    for row, sid in enumerate(state_id):
+        ok = np.flatnonzero(np.isfinite(result.next_obs[row]).all(-1))
+        pick = np.random.default_rng([cfg.seed, int(sid)]).permutation(ok)[:k]
+        cell_out[row, : len(pick)] = cells[pick]
+        obs_out[row, : len(pick)] = result.next_obs[row, pick]
+    return cell_out, obs_out
 
 
 def collect(cfg: CollectCfg) -> Manifest:

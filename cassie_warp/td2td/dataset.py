@@ -12,10 +12,12 @@ JSON of the grid and collection it came from. Arrays per shard (S states, grid n
   gamma, swing_ratio (S,)      the clock's step frequency and swing ratio
   error (S, nx, ny) float32    step error of each cell's command [m]; NaN: not collected or fell
   fell (S, nx, ny) bool        that branch fell before its touchdown
-  reached (S, nx, ny, 2)       the touchdown offset actually reached, heading frame [m]
-  next_obs (S, nx, ny, 42)     the policy observation at that touchdown (NaN: fell); shards
-                               written before it was recorded lack it, and the state model
-                               (``cassie_warp.td2td.state_model``) refuses them by name
+  reached (S, nx, ny, 2)       the touchdown offset actually reached, heading frame [m]; kept
+                               on disk as ``miss`` float16, its difference to the cell's offset
+  next_obs_cell (S, K) int16   K flat cells per state that reached their touchdown (-1: none)
+  next_obs (S, K, 42)          the policy observation at that touchdown, for the state model
+                               (``cassie_warp.td2td.state_model``); older shards hold the whole
+                               grid, (S, nx, ny, 42) and no next_obs_cell
 
 The manifest lists finished shards; a collection that resumes skips them.
 """
@@ -63,6 +65,10 @@ def read_shard(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict]:
     missing = [k for k in REQUIRED if k not in arrays]
     if missing:
         raise ValueError(f"{path} is not a TD2TD shard (missing {missing})")
+    if "miss" in arrays:
+        grid = GridSpec.from_dict(meta["grid"])
+        target = grid.cell_xy().reshape(grid.nx, grid.ny, 2)
+        arrays["reached"] = (target + arrays.pop("miss")).astype(np.float32)
     return arrays, meta
 
 

@@ -43,6 +43,10 @@ def transitions(data: TD2TDData) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
             "this TD2TD data has no next-touchdown states (next_obs): it was collected before they were "
             "recorded, or mixes such shards with newer ones; collect it again into a new folder"
         )
+    if "next_obs_cell" in data.arrays:
+        rows, slot = np.nonzero(data["next_obs_cell"] >= 0)
+        cells = data["next_obs_cell"][rows, slot].astype(np.int64)
+        return rows, cells, data["obs"][rows], data["next_obs"][rows, slot]
     nxt = data["next_obs"].reshape(len(data), data.grid.num_cells, -1)
     ok = np.isfinite(nxt).all(-1) & ~data["fell"].reshape(len(data), -1)
     rows, cells = np.nonzero(ok)

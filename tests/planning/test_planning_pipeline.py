@@ -12,6 +12,7 @@ from helpers import load_script
 from cassie_warp.td2td import GridSpec, TD2TDModel, TD2TDNet
 from cassie_warp.td2td.collect import CollectCfg, collect
 from cassie_warp.td2td.dataset import load_data
+from cassie_warp.td2td.state_model import transitions
 
 REPO = Path(__file__).resolve().parents[2]
 CELLS = (4 * 30 + 15, 12 * 30 + 14, 12 * 30 + 27, 16 * 30 + 15)
@@ -43,15 +44,16 @@ def test_planning_pipeline(tiny_checkpoint, tmp_path, capsys):
     cfg.env.clock.cycle_steps = 8.0
     collect(cfg)
     data = load_data(tmp_path / "data")
-    nxt = data["next_obs"].reshape(len(data), -1, 42)[:, list(CELLS)]
-    reached = ~data["fell"].reshape(len(data), -1)[:, list(CELLS)]
-    assert reached.any()
+    rows, cells, obs, nxt = transitions(data)
+    # Every branch that reached its touchdown is kept (4 cells, 16 kept per state), and no other.
+    reached = ~data["fell"].reshape(len(data), -1)[:, list(CELLS)] & np.isfinite(
+        data["error"].reshape(len(data), -1)[:, list(CELLS)]
+    )
+    assert reached.any() and len(rows) == reached.sum() and set(cells) <= set(CELLS)
     # The next touchdown's observation: the cell's command is the one issued there (constant
     # mode), and the clock is back at the switching touchdown's phase.
-    cmd = data.grid.cell_commands()[list(CELLS)]
-    np.testing.assert_allclose(nxt[reached][:, 40:42], np.broadcast_to(cmd, nxt.shape[:2] + (2,))[reached], atol=1e-5)
-    np.testing.assert_allclose(nxt[..., 35:37][reached], np.repeat(data["obs"][:, None, 35:37], 4, 1)[reached], atol=1e-4)
-    assert np.isnan(data["next_obs"].reshape(len(data), -1, 42)[:, 0]).all()
+    np.testing.assert_allclose(nxt[:, 40:42], data.grid.cell_commands()[cells], atol=1e-5)
+    np.testing.assert_allclose(nxt[:, 35:37], obs[:, 35:37], atol=1e-4)
 
     state_model = plan_task.main(
         plan_task.StateTrainCfg(data=tmp_path / "data", out=tmp_path / "sm", epochs=2, device="cpu", quiet=True)

@@ -140,3 +140,41 @@ def test_committed_model_predicts_its_sample():
     assert pred.shape == (len(data), *model.grid.shape) and np.isfinite(pred).all()
     record = json.loads((ASSETS / "td2td_model.json").read_text())
     assert "evaluation" in record and "collection" in record
+
+
+def test_next_obs_sample_keeps_reached_branches_and_repeats_per_state():
+    from cassie_warp.td2td.collect import BranchResult, CollectCfg, sample_next_obs
+
+    cells = np.array([3, 8, 11, 20, 31])
+    nxt = np.arange(2 * 5 * 42, dtype=np.float32).reshape(2, 5, 42)
+    nxt[0, [1, 3]] = np.nan  # state 0: two branches fell
+    nxt[1, :4] = np.nan  # state 1: one branch reached its touchdown
+    result = BranchResult(np.zeros((2, 5)), np.isnan(nxt[..., 0]), np.zeros((2, 5, 2)), 10, nxt)
+    cfg = CollectCfg(policy=Path("p.pt"), next_obs_cells=2)
+    cell, obs = sample_next_obs(result, cells, [7, 9], cfg)
+    assert cell.shape == (2, 2) and obs.shape == (2, 2, 42)
+    assert set(cell[0]) <= {3, 11, 31} and len(set(cell[0])) == 2
+    assert list(cell[1]) == [31, -1] and np.isnan(obs[1, 1]).all()
+    for row in range(2):
+        for slot, c in enumerate(cell[row]):
+            if c >= 0:
+                np.testing.assert_array_equal(obs[row, slot], nxt[row, list(cells).index(c)])
+    again, _ = sample_next_obs(result, cells, [7, 9], cfg)
+    np.testing.assert_array_equal(cell, again)
+    other, _ = sample_next_obs(result, cells, [8, 9], CollectCfg(policy=Path("p.pt"), next_obs_cells=5))
+    assert sorted(other[0][other[0] >= 0]) == [3, 11, 31]
+
+
+def test_a_shard_keeps_the_miss_and_gives_back_the_reached_offset(tmp_path):
+    grid = GridSpec(nx=3, ny=2)
+    target = grid.cell_xy().reshape(3, 2, 2)
+    miss = np.random.default_rng(1).normal(0, 0.1, (1, 3, 2, 2))
+    arrays = {
+        "state_id": np.array([0]), "obs": np.zeros((1, 42), np.float32), "pelvis_vel": np.zeros((1, 3), np.float32),
+        "foot": np.zeros(1, np.int8), "error": np.zeros((1, 3, 2), np.float32), "fell": np.zeros((1, 3, 2), bool),
+        "miss": miss.astype(np.float16),
+    }  # fmt: skip
+    write_shard(tmp_path / "s.npz", arrays, {"grid": grid.to_dict()})
+    back, _ = read_shard(tmp_path / "s.npz")
+    assert "miss" not in back and back["reached"].dtype == np.float32
+    np.testing.assert_allclose(back["reached"], target + miss, atol=2e-4)

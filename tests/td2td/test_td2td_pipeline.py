@@ -71,7 +71,8 @@ def test_collected_data(collected):
     reached = data["reached"].reshape(NUM_STATES, -1, 2)
     ok = np.isfinite(flat_err)
     dist = np.linalg.norm(reached - g.cell_xy()[None], axis=-1)
-    assert np.allclose(dist[ok], flat_err[ok], atol=1e-4)
+    # The reached offset is stored as its half-precision miss.
+    assert np.allclose(dist[ok], flat_err[ok], atol=5e-4)
     assert set(np.unique(data["foot"])) <= {0, 1}
     meta = read_shard(out / shard_name(0))[1]
     assert meta["cells"] == sorted(CELLS) and meta["grid"]["nx"] == 30
