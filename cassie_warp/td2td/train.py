@@ -49,6 +49,9 @@ class TrainCfg:
     """Labels are clipped at this [m]."""
     patience: int | None = 60
     """Stop after this many epochs without a better validation loss (None: never)."""
+    max_minutes: float | None = None
+    """Stop after the epoch that passes this wall-clock budget, keeping the best checkpoint so far
+    (the learning rate's cosine is then cut short)."""
     seed: int = 0
     """Seed of the initial weights and batch order."""
     device: str | None = None
@@ -146,6 +149,7 @@ def train(cfg: TrainCfg) -> Path:
     }
     history, best, best_epoch = [], float("inf"), -1
     gen = torch.Generator(device="cpu").manual_seed(cfg.seed)
+    stop = "epochs"
     t0 = time.time()
     for epoch in range(1, cfg.epochs + 1):
         net.train()
@@ -172,12 +176,17 @@ def train(cfg: TrainCfg) -> Path:
                 f"epoch {epoch:4d}  train {history[-1]['train_mse']:.5f}  val {val_mse:.5f}  best {best:.5f} @ {best_epoch}"
             )
         if cfg.patience is not None and epoch - best_epoch >= cfg.patience:
+            stop = "patience"
+            break
+        if cfg.max_minutes is not None and (time.time() - t0) / 60 > cfg.max_minutes:
+            stop = "max_minutes"
             break
     model = TD2TDModel.load(ckpt, device=cfg.device)
     test_mse = evaluate_loss(model.net, *test)
     info.update(
         best_epoch=best_epoch,
         epochs_run=len(history),
+        stopped_by=stop,
         val_mse=best,
         test_mse=test_mse,
         train_seconds=round(time.time() - t0, 2),

@@ -111,7 +111,13 @@ def test_train_evaluate_package_predict(collected, tmp_path):
         assert (model_dir / name).is_file(), name
     info = json.loads((model_dir / "td2td_model.json").read_text())
     assert sum(info["states"].values()) == NUM_STATES and info["epochs_run"] == 4
+    assert info["stopped_by"] == "epochs"
     assert len(json.loads((model_dir / "curves.json").read_text())) == 4
+    # A wall-clock budget of zero stops after the first epoch, its checkpoint kept.
+    short = ["train", *cli[:3], str(tmp_path / "short"), *cli[4:], "--device", "cpu", "--quiet", "--max-minutes", "0"]
+    td2td.main(tyro.cli(td2td.Command, args=short))
+    info = json.loads((tmp_path / "short" / "td2td_model.json").read_text())
+    assert info["epochs_run"] == 1 and info["stopped_by"] == "max_minutes" and info["best_epoch"] == 1
 
     args = ["evaluate", "--model", str(ckpt), "--data", str(out), "--out", str(eval_dir), "--split", "all"]
     metrics = td2td.main(tyro.cli(td2td.Command, args=args))
