@@ -303,11 +303,10 @@ def shard_arrays(
         "walk_steps": np.asarray(walk_step, dtype=np.int32)[np.asarray(slots)],
         "error": grid_of(result.error, np.nan, np.float32),
         "fell": grid_of(result.fell, False, bool),
-        "reached": grid_of(result.reached, np.nan, np.float32),
+        # The miss, not the reached offset, in half precision: it is small, so 16 bits keep it to
+        # about 0.1 mm, and it is the largest array of a shard.
+        "miss": (grid_of(result.reached, np.nan, np.float32) - g.cell_xy().reshape(g.nx, g.ny, 2)).astype(np.float16),
     }
-    # The miss, not the reached offset, in half precision: it is small, so 16 bits keep it to
-    # about 0.1 mm, and it is the largest array of a shard.
-    arrays["miss"] = (arrays.pop("reached") - g.cell_xy().reshape(g.nx, g.ny, 2)).astype(np.float16)
     if result.next_obs is not None and cfg.next_obs_cells > 0:
         arrays["next_obs_cell"], arrays["next_obs"] = sample_next_obs(result, cells, state_id, cfg)
     return arrays
@@ -339,6 +338,8 @@ def collect(cfg: CollectCfg) -> Manifest:
         raise SystemExit("collect needs a batched policy: pass the training checkpoint or exported/policy.pt")
     if cfg.states_per_batch < 1 or cfg.num_states < 1 or cfg.switch_touchdown < 1:
         raise SystemExit("num_states, states_per_batch and switch_touchdown must be at least 1")
+    if cfg.next_obs_cells < 0:
+        raise SystemExit(f"next_obs_cells must be 0 or more, got {cfg.next_obs_cells}")
     cells = active_cells(cfg)
     commands = cfg.grid.cell_commands()[cells]
     r = cfg.states_per_batch
