@@ -16,6 +16,7 @@ from rsl_rl.runners import OnPolicyRunner
 
 from cassie_warp import jsonio, robot, run_settings
 from cassie_warp.learner import ProgressLogger, SyncFreeRNNModel
+from cassie_warp.warm_start import check_seed_interface, widen_actor_state
 from cassie_warp.kernels.observations import NUM_CRITIC_OBS, NUM_POLICY_OBS
 
 
@@ -267,6 +268,8 @@ class CassieRunner(OnPolicyRunner):
         )
         self.logger.git_status_repos = old.git_status_repos
         self.run_settings = run_settings.record(env.num_envs, env.cfg, ppo_cfg, self.curriculum.cfg)
+        # The checkpoint whose networks started this run (``init_from``), kept by every checkpoint.
+        self.seeded_from: dict | None = None
 
     def _configure_multi_gpu(self) -> None:
         """rsl-rl's multi-GPU set-up (torchrun's RANK/LOCAL_RANK/WORLD_SIZE), with gloo on CPU."""
@@ -303,6 +306,7 @@ class CassieRunner(OnPolicyRunner):
             "samples": self.logger.samples(),
             "run_settings": self.run_settings,
             "latest_metrics": latest,
+            "seeded_from": self.seeded_from,
         }
         atomic_write_bytes(path, lambda tmp: torch.save(saved, tmp))
         self.logger.save_model(path, self.current_learning_iteration)
@@ -311,6 +315,39 @@ class CassieRunner(OnPolicyRunner):
         data = read_checkpoint(path)
         check_compatible(data, interface_signature(self.ppo_cfg, self.env.num_actions), path)
         self.alg.load(data, None, True)
+        self._restore_counters(data)
+        self.seeded_from = data["infos"].get("seeded_from")
+        return data["infos"]
+
+    def init_from(self, path: str) -> dict:
+        """Start this run from a checkpoint's actor, critic and normalisers, with a fresh optimizer,
+        also where the environment has more actions (``warm_start``). The iteration, sample and
+        wall-clock counts carry on from the checkpoint's, so a lineage's totals stay whole."""
+        data = read_checkpoint(path)
+        found = data["infos"].get("interface") if isinstance(data.get("infos"), dict) else None
+        expected = interface_signature(self.ppo_cfg, self.env.num_actions)
+        check_seed_interface(found, expected, path)
+        actor = self.alg.get_policy()
+        try:
+            state = widen_actor_state(
+                data["actor_state_dict"], actor.state_dict(), int(found["num_actions"]), expected["num_actions"]
+            )
+        except ValueError as exc:
+            raise CheckpointError(f"checkpoint {path}: {exc}") from None
+        self.alg.load(
+            {"actor_state_dict": state, "critic_state_dict": data["critic_state_dict"]},
+            {"actor": True, "critic": True},
+            True,
+        )
+        self._restore_counters(data)
+        self.seeded_from = {
+            "checkpoint": str(path),
+            "iteration": int(data["iter"]),
+            "num_actions": int(found["num_actions"]),
+        }
+        return data["infos"]
+
+    def _restore_counters(self, data: dict) -> None:
         self.current_learning_iteration = int(data["iter"])
         counter = data["infos"].get("env_step_counter")
         if counter is not None:
@@ -322,7 +359,6 @@ class CassieRunner(OnPolicyRunner):
         if length is not None and self.curriculum.cfg.enabled:
             self.curriculum.length = length
             self.env.set_command_length_max(length)
-        return data["infos"]
 
     def export(self, out_dir: str | os.PathLike, stem: str = "policy") -> dict[str, Path]:
         """TorchScript and ONNX of the deterministic actor, its LSTM state carried inside/outside."""

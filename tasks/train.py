@@ -55,6 +55,13 @@ class TrainArgs:
     ``auto``: the newest ``model_<it>.pt`` in ``--run-dir`` (a fresh start when it holds none).
     The run keeps the checkpoint's settings (worlds, env, ppo, curriculum); options given on the
     command line change them, and the run says what changed."""
+    init_from: Path | None = None
+    """Checkpoint whose actor, critic and normalisers start a new run, with a fresh optimizer; its
+    run settings are the defaults, as with ``--resume``, and its iteration and sample counts carry
+    on. The environment may have more actions than the checkpoint: a base policy seeds the
+    learned-gamma variant (``--env.commands.gamma-mode learned``), its new actions starting at 0.
+    With ``--resume auto`` it applies only while ``--run-dir`` holds no checkpoint, so one command
+    starts the run and continues it."""
     run_dir: Path | None = None
     """Where checkpoints, TensorBoard logs, metrics.jsonl and config.json go (default: runs/<time>)."""
     verbose: bool = False
@@ -114,22 +121,27 @@ def resolve_backend(args: TrainArgs, cuda_available: bool, rank: int) -> None:
 
 
 def resolve_resume(args: TrainArgs) -> None:
-    """``--resume auto`` becomes the newest checkpoint of ``--run-dir``, or None (a fresh start)."""
-    if args.resume is None or str(args.resume) != "auto":
-        return
-    if args.run_dir is None:
-        raise SystemExit("--resume auto needs --run-dir (the run to continue)")
-    args.resume = newest_checkpoint(Path(args.run_dir))
-    print(f"--resume auto: {args.resume or 'no checkpoint in ' + str(args.run_dir) + ', starting fresh'}")
+    """``--resume auto`` becomes the newest checkpoint of ``--run-dir``, or None (a fresh start);
+    ``--init-from`` is dropped where a run continues."""
+    if args.init_from is not None and args.resume is not None and str(args.resume) != "auto":
+        raise SystemExit("--init-from starts a new run and --resume continues one: give one (or --resume auto)")
+    if args.resume is not None and str(args.resume) == "auto":
+        if args.run_dir is None:
+            raise SystemExit("--resume auto needs --run-dir (the run to continue)")
+        args.resume = newest_checkpoint(Path(args.run_dir))
+        print(f"--resume auto: {args.resume or 'no checkpoint in ' + str(args.run_dir) + ', starting fresh'}")
+    if args.init_from is not None and args.resume is not None:
+        print(f"--init-from {args.init_from} not used: the run continues from {args.resume}")
+        args.init_from = None
 
 
-def saved_settings(checkpoint: Path) -> dict | None:
+def saved_settings(checkpoint: Path, option: str = "--resume") -> dict | None:
     """The run settings recorded with a checkpoint (None for a file that records none)."""
     from cassie_warp.rl import read_checkpoint
 
     if not Path(checkpoint).is_file():
-        raise SystemExit(f"--resume: checkpoint not found: {checkpoint}")
-    with cli.checked("--resume"):
+        raise SystemExit(f"{option}: checkpoint not found: {checkpoint}")
+    with cli.checked(option):
         return run_settings.saved(read_checkpoint(checkpoint), checkpoint)
 
 
@@ -147,7 +159,12 @@ def parse_args(argv: list[str] | None = None) -> TrainArgs:
             raise SystemExit(f"{name} is not an option: the world count and seed are set with {_REFUSED[name]}")
     args = cli.parse(TrainArgs, args=argv)
     resolve_resume(args)
-    settings = saved_settings(args.resume) if args.resume is not None else None
+    if args.resume is not None:
+        settings = saved_settings(args.resume)
+    elif args.init_from is not None:
+        settings = saved_settings(args.init_from, "--init-from")
+    else:
+        settings = None
     if settings is None:
         return args
     default = TrainArgs(
@@ -157,15 +174,15 @@ def parse_args(argv: list[str] | None = None) -> TrainArgs:
         curriculum=run_settings.dataclass_from_dict(CurriculumCfg, settings["curriculum"], "curriculum."),
     )
     resumed = cli.parse(TrainArgs, default=default, args=argv)
-    resumed.resume = args.resume
+    resumed.resume, resumed.init_from = args.resume, args.init_from
     return resumed
 
 
-def report_resumed_settings(args: TrainArgs) -> None:
+def report_resumed_settings(args: TrainArgs, checkpoint: Path) -> None:
     """Say which of the checkpoint's run settings this run changes."""
-    settings = saved_settings(args.resume)
+    settings = saved_settings(checkpoint)
     if settings is None:
-        print(f"{args.resume} records no run settings: the command line's are used")
+        print(f"{checkpoint} records no run settings: the command line's are used")
         return
     now = run_settings.record(args.num_envs, args.env, args.ppo, args.curriculum)
     changed = run_settings.changes(settings, now)
@@ -196,8 +213,9 @@ def resolve_defaults(args: TrainArgs) -> TrainArgs:
     if not cuda and args.threads == 0:
         # Processes of a multi-process CPU run share the cores.
         args.threads = max(1, available_cores() // world_size)
-    if args.num_envs is None and args.resume is not None:
-        settings = saved_settings(args.resume)
+    source = args.resume if args.resume is not None else args.init_from
+    if args.num_envs is None and source is not None:
+        settings = saved_settings(source, "--init-from" if args.resume is None else "--resume")
         args.num_envs = settings.get("num_envs") if settings else None
     if args.num_envs is None:
         args.num_envs = 4096 if cuda else 64 if args.backend == "mujoco" else 8
@@ -255,6 +273,16 @@ def run_training(args: TrainArgs) -> Path:
         with cli.checked("--resume"):
             expected = interface_signature(args.ppo, args.env.num_actions)
             check_compatible(read_checkpoint(args.resume), expected, args.resume)
+    if args.init_from is not None:
+        from cassie_warp.rl import interface_signature, read_checkpoint
+        from cassie_warp.warm_start import check_seed_interface
+
+        if not Path(args.init_from).is_file():
+            raise SystemExit(f"--init-from: checkpoint not found: {args.init_from}")
+        with cli.checked("--init-from"):
+            infos = read_checkpoint(args.init_from).get("infos")
+            found = infos.get("interface") if isinstance(infos, dict) else None
+            check_seed_interface(found, interface_signature(args.ppo, args.env.num_actions), args.init_from)
 
     import torch
 
@@ -283,7 +311,19 @@ def run_training(args: TrainArgs) -> Path:
             raise SystemExit(str(exc)) from None
         start_iteration = runner.current_learning_iteration
         print(f"resumed from {args.resume} at iteration {start_iteration}, {runner.logger.samples():,} samples")
-        report_resumed_settings(args)
+        report_resumed_settings(args, args.resume)
+    elif args.init_from is not None:
+        try:
+            runner.init_from(str(args.init_from))
+        except CheckpointError as exc:
+            raise SystemExit(f"--init-from: {exc}") from None
+        start_iteration = runner.current_learning_iteration
+        seeded = runner.seeded_from
+        print(
+            f"networks from {args.init_from} (iteration {start_iteration}, {seeded['num_actions']} actions; "
+            f"this run {args.env.num_actions}), optimizer fresh"
+        )
+        report_resumed_settings(args, args.init_from)
 
     config = {
         "git_commit": _git_commit(),

@@ -135,6 +135,49 @@ def test_checkpoints_of_the_other_task_are_refused(learned_checkpoint, tiny_chec
         train.main(tiny_args(tmp_path / "b", learned=False, resume=learned_checkpoint))
 
 
+def test_a_base_policy_seeds_the_variant(tiny_checkpoint, tmp_path):
+    """Seeded from a 10-action checkpoint, the variant acts as the base policy does, with gamma's
+    action at 0; its counts carry on and every later checkpoint names the seed."""
+    from cassie_warp.rl import CassieRunner, PPOCfg
+
+    cfg = footstep_env_cfg(learned_gamma=True, num_envs=2)
+    runner = CassieRunner(CassieFootstepEnv(cfg, backend="mujoco"), PPOCfg(), log_dir=None, device="cpu")
+    runner.init_from(str(tiny_checkpoint))
+    # The runner names it model_<iteration + 1>.pt, after the iteration a learn() would complete.
+    runner.save(str(tmp_path / "model.pt"))
+    base, variant = cli.load_policy(tiny_checkpoint), cli.load_policy(tmp_path / "model_2.pt")
+    assert variant.num_actions == 11
+    base.reset(3)
+    variant.reset(3)
+    for obs in torch.randn(4, 3, 42):
+        a, b = base.act(obs), variant.act(obs)
+        assert torch.allclose(b[:, :10], a, atol=1e-6) and not b[:, 10].any()
+    infos = read_checkpoint(tmp_path / "model_2.pt")["infos"]
+    assert infos["seeded_from"] == {"checkpoint": str(tiny_checkpoint), "iteration": 1, "num_actions": 10}
+    assert infos["samples"] == read_checkpoint(tiny_checkpoint)["infos"]["samples"]
+
+
+def test_one_command_seeds_a_run_then_continues_it(tiny_checkpoint, tmp_path, capsys):
+    argv = ["--init-from", str(tiny_checkpoint), "--resume", "auto", "--run-dir", str(tmp_path)]
+    argv += ["--device", "cpu", "--env.commands.gamma-mode", "learned", "--max-iterations", "1"]
+    first = train.main(train.parse_args(argv))
+    assert "optimizer fresh" in capsys.readouterr().out
+    assert first.name == "model_2.pt" and read_checkpoint(first)["infos"]["interface"]["num_actions"] == 11
+    second = train.main(train.parse_args(argv))
+    assert "not used: the run continues from" in capsys.readouterr().out
+    data = read_checkpoint(second)
+    assert data["iter"] == 3 and data["infos"]["seeded_from"]["checkpoint"] == str(tiny_checkpoint)
+
+
+def test_seeds_that_cannot_start_the_run_are_refused(learned_checkpoint, tiny_checkpoint, tmp_path):
+    with pytest.raises(SystemExit, match="has 11 actions, this environment 10"):
+        train.main(tiny_args(tmp_path / "a", learned=False, init_from=learned_checkpoint))
+    with pytest.raises(SystemExit, match="--init-from starts a new run and --resume continues one"):
+        train.main(tiny_args(tmp_path / "b", init_from=tiny_checkpoint, resume=tiny_checkpoint))
+    with pytest.raises(SystemExit, match="--init-from: checkpoint not found"):
+        train.main(tiny_args(tmp_path / "c", init_from=tmp_path / "none.pt"))
+
+
 def test_random_commands_add_the_learned_row_and_the_gamma_plot(learned_checkpoint, tmp_path):
     settings = EvalSettings(device="cpu", test_stand=True, cycle_steps=8.0, sync_every=16)
     ctx = Context(settings, learned_checkpoint, tmp_path)
