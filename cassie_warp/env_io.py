@@ -46,6 +46,9 @@ class EnvReports:
         stats = self.buf.stats.numpy().astype(np.float64)
         err = float(self.buf.step_error_sum.numpy()[0])
         near_count, near_err = (float(x) for x in self.buf.near_cap.numpy())
+        # This process's worlds at this instant: each holds its gamma for a half cycle, so the
+        # snapshot samples the step frequencies in use (the learned-gamma policy's choices).
+        gamma = self.buf.gamma.numpy().astype(np.float64)
         if clear:
             self.buf.stats.zero_()
             self.buf.step_error_sum.zero_()
@@ -64,6 +67,8 @@ class EnvReports:
             "step_error_mean": err / touchdowns if touchdowns else float("nan"),
             "near_cap_touchdowns": int(near_count),
             "near_cap_step_error_mean": near_err / near_count if near_count else float("nan"),
+            "gamma_mean": float(gamma.mean()),
+            "gamma_std": float(gamma.std()),
         }
 
 

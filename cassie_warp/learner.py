@@ -68,12 +68,16 @@ class EpisodeBook:
 class ProgressLogger(Logger):
     """rsl-rl's logger (TensorBoard and all), printing one line per iteration and writing metrics.jsonl."""
 
-    def __init__(self, *args, env, curriculum, verbose: bool = False, sync_free: bool = True, **kwargs):
+    def __init__(
+        self, *args, env, curriculum, verbose: bool = False, sync_free: bool = True, learned_gamma: bool = False, **kwargs
+    ):
         super().__init__(*args, **kwargs)
         self.sync_free = sync_free
         self.env = env
         self.curriculum = curriculum
         self.verbose = verbose
+        # The progress line then shows the step frequencies the policy chooses.
+        self.learned_gamma = learned_gamma
         self.start_time = time.time()
         # Training time and samples of the earlier pieces of a resumed run: counted as they were
         # collected, since a piece may run another world count than the one before.
@@ -141,6 +145,8 @@ class ProgressLogger(Logger):
             "unstable_resets": stats["unstable_resets"],
             "action_std": float(kwargs["action_std"].detach().mean()),
             "command_length_max": self.curriculum.length,
+            "gamma_mean": stats["gamma_mean"],
+            "gamma_std": stats["gamma_std"],
         }
         self.history.append(row)
         target = self.target_iteration or total_it
@@ -153,10 +159,11 @@ class ProgressLogger(Logger):
                 episodes = "no finished episode yet  "
             falls = f"{row['fall_rate']:.3f}" if math.isfinite(row["fall_rate"]) else "-"
             error = f"{row['step_error_m']:.3f} m" if math.isfinite(row["step_error_m"]) else "- (no touchdown)"
+            gamma = f"  gamma {row['gamma_mean']:.2f}+-{row['gamma_std']:.2f}" if self.learned_gamma else ""
             print(
                 f"it {it + 1:5d}/{target}  {row['steps_per_s']:9.0f} steps/s  ETA {eta / 60:5.1f} min  {episodes}"
                 f"step err {error}  falls {falls}  std {row['action_std']:.2f}  "
-                f"L<={self.curriculum.length:.2f}  unstable {row['unstable_resets']}",
+                f"L<={self.curriculum.length:.2f}  unstable {row['unstable_resets']}{gamma}",
                 flush=True,
             )
             if self.writer is not None:
@@ -165,6 +172,8 @@ class ProgressLogger(Logger):
                 self.writer.add_scalar("Metrics/command_length_max", row["command_length_max"], it)
                 self.writer.add_scalar("Metrics/near_cap_step_error_m", row["near_cap_step_error_m"], it)
                 self.writer.add_scalar("Metrics/unstable_resets", row["unstable_resets"], it)
+                self.writer.add_scalar("Metrics/gamma_mean", row["gamma_mean"], it)
+                self.writer.add_scalar("Metrics/gamma_std", row["gamma_std"], it)
             if self.log_dir is not None:
                 # JSON has no NaN: a quantity without evidence this iteration is null.
                 with open(os.path.join(self.log_dir, "metrics.jsonl"), "a") as f:

@@ -265,6 +265,7 @@ class CassieRunner(OnPolicyRunner):
             curriculum=self.curriculum,
             verbose=verbose,
             sync_free=ppo_cfg.sync_free_collection,
+            learned_gamma=env.cfg.commands.gamma_mode == "learned",
         )
         self.logger.git_status_repos = old.git_status_repos
         self.run_settings = run_settings.record(env.num_envs, env.cfg, ppo_cfg, self.curriculum.cfg)

@@ -161,7 +161,11 @@ def test_one_command_seeds_a_run_then_continues_it(tiny_checkpoint, tmp_path, ca
     argv = ["--init-from", str(tiny_checkpoint), "--resume", "auto", "--run-dir", str(tmp_path)]
     argv += ["--device", "cpu", "--env.commands.gamma-mode", "learned", "--max-iterations", "1"]
     first = train.main(train.parse_args(argv))
-    assert "optimizer fresh" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "optimizer fresh" in out and "gamma 1." in out
+    # The chosen step frequencies are logged: within the variant's range, and spread by the noise.
+    row = json.loads((tmp_path / "metrics.jsonl").read_text().splitlines()[-1])
+    assert 0.9 <= row["gamma_mean"] <= 1.3 and 0.0 < row["gamma_std"] < 0.2
     assert first.name == "model_2.pt" and read_checkpoint(first)["infos"]["interface"]["num_actions"] == 11
     second = train.main(train.parse_args(argv))
     assert "not used: the run continues from" in capsys.readouterr().out
