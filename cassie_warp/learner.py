@@ -69,7 +69,14 @@ class ProgressLogger(Logger):
     """rsl-rl's logger (TensorBoard and all), printing one line per iteration and writing metrics.jsonl."""
 
     def __init__(
-        self, *args, env, curriculum, verbose: bool = False, sync_free: bool = True, learned_gamma: bool = False, **kwargs
+        self,
+        *args,
+        env,
+        curriculum,
+        verbose: bool = False,
+        sync_free: bool = True,
+        learned_gamma: bool = False,
+        **kwargs,
     ):
         super().__init__(*args, **kwargs)
         self.sync_free = sync_free

@@ -133,6 +133,12 @@ def test_snapshot_keeps_one_resumable_checkpoint_with_progress(trained, tmp_path
     resumed = train.main(tiny_args(tmp_path / "next", resume=dest / "model.pt"))
     assert read_checkpoint(resumed)["iter"] == 4
     assert read_checkpoint(resumed)["infos"]["wall_clock_s"] > progress["wall_clock_s"]
+    # A chosen iteration instead of the newest; one the run never wrote is refused.
+    first = snapshot_run.snapshot(run_dir, "first", dest_root=tmp_path, iteration=1)
+    kept = json.loads((first / "progress.json").read_text())
+    assert kept["iteration"] == read_checkpoint(first / "model.pt")["iter"] == 1 and kept["seeded_from"] is None
+    with pytest.raises(CheckpointError, match="no model_7.pt"):
+        snapshot_run.snapshot(run_dir, "x", dest_root=tmp_path, iteration=7)
 
 
 class FakeEnv:

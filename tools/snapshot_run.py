@@ -1,6 +1,6 @@
 """Keep a training run's newest checkpoint in the repository, so that it can be continued anywhere.
 
-Copies the newest ``model_<it>.pt`` of ``--run-dir`` (optimizer and normaliser included) to
+Copies the newest ``model_<it>.pt`` of ``--run-dir``, or ``--iteration``'s, (optimizer and normaliser included) to
 ``assets/policies/wip/<name>/model.pt``, replacing the one before, with ``progress.json``: the
 iteration, samples and training wall-clock so far, the GPU, the git commit, the latest metrics and
 the command that continues the run.
@@ -26,10 +26,17 @@ from cassie_warp import cli  # noqa: E402
 from cassie_warp.rl import CheckpointError, atomic_write_bytes, atomic_write_json, newest_checkpoint, read_checkpoint  # noqa: E402
 
 
-def snapshot(run_dir: Path, name: str, dest_root: Path = REPO / "assets" / "policies" / "wip") -> Path:
-    checkpoint = newest_checkpoint(run_dir)
-    if checkpoint is None:
-        raise CheckpointError(f"no model_<iteration>.pt in {run_dir}")
+def snapshot(
+    run_dir: Path, name: str, dest_root: Path = REPO / "assets" / "policies" / "wip", iteration: int | None = None
+) -> Path:
+    if iteration is None:
+        checkpoint = newest_checkpoint(run_dir)
+        if checkpoint is None:
+            raise CheckpointError(f"no model_<iteration>.pt in {run_dir}")
+    else:
+        checkpoint = run_dir / f"model_{iteration}.pt"
+        if not checkpoint.is_file():
+            raise CheckpointError(f"no {checkpoint.name} in {run_dir}")
     data = read_checkpoint(checkpoint)
     infos = data["infos"]
     config_path = run_dir / "config.json"
@@ -55,6 +62,8 @@ def snapshot(run_dir: Path, name: str, dest_root: Path = REPO / "assets" / "poli
         "git_commit": config.get("git_commit"),
         "train_args": config.get("args"),
         "source_checkpoint": checkpoint.name,
+        # The checkpoint whose networks started the run (train.py --init-from), if any.
+        "seeded_from": infos.get("seeded_from"),
         # The checkpoint carries the run's settings: resuming it needs no other option.
         "continue_with": f"python tasks/train.py --resume {shown}/model.pt --run-dir runs/{name}",
     }
@@ -68,6 +77,9 @@ class Args:
     """The training run (its newest model_<iteration>.pt and config.json)."""
     name: str
     """Folder under --dest-root that receives model.pt and progress.json."""
+    iteration: int | None = None
+    """Keep this iteration's checkpoint (model_<iteration>.pt) instead of the newest: the one that
+    scored best, say."""
     dest_root: Path = REPO / "assets" / "policies" / "wip"
     """Where the snapshots of runs are kept."""
     verbose: bool = False
@@ -77,7 +89,7 @@ def main(args: Args) -> Path:
     if not args.run_dir.is_dir():
         cli.fail(f"--run-dir not found: {args.run_dir}")
     with cli.checked():
-        dest = snapshot(args.run_dir, args.name, args.dest_root)
+        dest = snapshot(args.run_dir, args.name, args.dest_root, args.iteration)
     print(f"kept {dest / 'model.pt'}")
     return dest
 
