@@ -147,6 +147,12 @@ class RewardCfg:
     jump at a touchdown is charged back: progress becomes a difference of potentials and a step
     landing long earns no extra progress. False: both distances to the current target (the paper),
     under which steps already about 0.15 m long gain by growing (docs/RESULTS.md)."""
+    step_per_time: bool = True
+    """Where the policy chooses gamma (``commands.gamma_mode = "learned"``), divide the step reward by
+    the gamma held over the half cycle that the touchdown ends. A faster cadence brings gamma times
+    as many touchdowns, so the step reward earned per second no longer grows with it: the policy is
+    paid for landing on target, not for landing often (docs/learned_gamma.md). No effect in the
+    other gamma modes, where gamma is not the policy's choice."""
 
     def validate(self) -> None:
         for f in fields(self):

@@ -261,6 +261,7 @@ class CassieFootstepEnv(EnvReports, CommandInputs, VecEnv):
                 sim.joint_torque,
                 b.phase,
                 b.swing_ratio,
+                b.gamma,
                 b.heading,
                 b.foot_cmd,
                 b.target,

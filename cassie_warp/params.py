@@ -38,6 +38,7 @@ def reward_params(cfg: EnvCfg, substeps: int) -> rewards.RewardParams:
     p.force_scale, p.speed_scale = r.force_scale, r.speed_scale
     p.step_error_scale, p.progress_gain = r.step_error_scale, r.progress_gain
     p.progress_charges_jump = int(r.progress_charges_jump)
+    p.step_per_time = int(r.step_per_time and cfg.commands.gamma_mode == "learned")
     p.small_step, p.kappa_gain = cfg.commands.small_step, vonmises_cdf_gain(cfg.clock.kappa)
     p.substeps, p.policy_dt = float(substeps), cfg.sim.policy_dt
     p.min_height, p.max_tilt, p.episode_steps = t.min_pelvis_height, t.max_tilt, t.episode_steps

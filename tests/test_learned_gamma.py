@@ -72,6 +72,33 @@ def test_pinned_to_gamma_one_reproduces_the_fixed_gamma_task(learn_ratio, mode):
             assert np.allclose(a[k], b[k], atol=1e-5), k
 
 
+def test_the_step_reward_is_paid_per_time_not_per_touchdown():
+    """At gamma 1.25 touchdowns come 1.25 times as often; each pays 1/1.25 of the step reward, and
+    every other term is untouched (the same rollout with the division switched off)."""
+
+    def cfg(per_time: bool):
+        c = footstep_env_cfg(play=True, num_envs=2, learned_gamma=True)
+        c.rewards.step_per_time = per_time
+        c.clock.cycle_steps = 8.0
+        return c
+
+    lo, hi = cfg(True).commands.gamma
+    fast = [unsquash(1.25, lo, hi)]
+    per_time, per_touchdown = rollout(cfg(True), fast), rollout(cfg(False), fast)
+    assert sum(r["touchdown"].sum() for r in per_time) >= 16
+    weight, scale = cfg(True).rewards.step, cfg(True).rewards.step_error_scale
+    for a, b in zip(per_time, per_touchdown):
+        assert np.array_equal(a["qpos"], b["qpos"]) and np.array_equal(a["touchdown"], b["touchdown"])
+        step = weight * (a["touchdown"] * np.exp(-scale * a["step_error"])).sum(axis=1)
+        assert np.allclose(b["reward"] - a["reward"], step * (1.0 - 1.0 / 1.25), atol=1e-5)
+    # The paper's rules are not the policy's choice: the switch leaves their reward alone.
+    rule = footstep_env_cfg(play=True, num_envs=2)
+    assert rule.rewards.step_per_time and rule.commands.gamma_mode != "learned"
+    from cassie_warp.params import reward_params
+
+    assert reward_params(rule, 20).step_per_time == 0 and reward_params(cfg(True), 20).step_per_time == 1
+
+
 def test_actions_and_rules_of_the_other_task_are_refused():
     base = CassieFootstepEnv(footstep_env_cfg(play=True, num_envs=2), backend="mujoco")
     variant = CassieFootstepEnv(footstep_env_cfg(play=True, num_envs=2, learned_gamma=True), backend="mujoco")

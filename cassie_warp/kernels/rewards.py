@@ -35,6 +35,7 @@ class RewardParams:
     step_error_scale: float
     progress_gain: float
     progress_charges_jump: int
+    step_per_time: int
     small_step: float
     kappa_gain: float
     substeps: float
@@ -122,6 +123,7 @@ def compute_rewards(
     joint_torque_in: wp.array2d[float],
     phase_in: wp.array[float],
     swing_ratio_in: wp.array[float],
+    gamma_in: wp.array[float],
     heading_in: wp.array[float],
     foot_cmd_in: wp.array2d[wp.vec2],
     target_in: wp.array2d[wp.vec2],
@@ -198,6 +200,10 @@ def compute_rewards(
     terms[T_STEP] = step_term(touchdown_in[w, 0], step_error_in[w, 0], p.step_error_scale) + step_term(
         touchdown_in[w, 1], step_error_in[w, 1], p.step_error_scale
     )
+    if p.step_per_time != 0:
+        # gamma_in still holds the gamma of the half cycle this touchdown ends (the clock takes a
+        # learned gamma in the step after), and touchdowns come gamma times as often.
+        terms[T_STEP] = terms[T_STEP] / gamma_in[w]
 
     total = float(0.0)
     for k in range(NUM_TERMS):
