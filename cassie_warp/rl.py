@@ -325,9 +325,8 @@ class CassieRunner(OnPolicyRunner):
         also where the environment has more actions (``warm_start``). The iteration, sample and
         wall-clock counts carry on from the checkpoint's, so a lineage's totals stay whole."""
         data = read_checkpoint(path)
-        found = data["infos"].get("interface") if isinstance(data.get("infos"), dict) else None
         expected = interface_signature(self.ppo_cfg, self.env.num_actions)
-        check_seed_interface(found, expected, path)
+        found = check_seed_interface(data, expected, path)
         actor = self.alg.get_policy()
         try:
             state = widen_actor_state(

@@ -17,11 +17,13 @@ import torch
 from cassie_warp import robot
 
 
-def check_seed_interface(found: dict | None, expected: dict, path: str | os.PathLike) -> None:
-    """Refuse a checkpoint whose networks cannot seed this run: another observation or network
-    shape, or more actions than the environment has."""
+def check_seed_interface(data: dict, expected: dict, path: str | os.PathLike) -> dict:
+    """The interface of checkpoint ``data``, refused where its networks cannot seed this run:
+    another observation or network shape, or more actions than the environment has."""
     from cassie_warp.rl import CheckpointError
 
+    infos = data.get("infos")
+    found = infos.get("interface") if isinstance(infos, dict) else None
     if found is None:
         raise CheckpointError(f"{path} records no interface; it was not written by this project's trainer")
     diffs = {k: (found.get(k), v) for k, v in expected.items() if k != "num_actions" and found.get(k) != v}
@@ -34,6 +36,7 @@ def check_seed_interface(found: dict | None, expected: dict, path: str | os.Path
             f"checkpoint {path} has {have} actions, this environment {want}; "
             "a policy can seed a variant with more actions, not fewer"
         )
+    return found
 
 
 def widen_actor_state(old: dict, fresh: dict, old_actions: int, new_actions: int) -> dict:

@@ -277,12 +277,9 @@ def run_training(args: TrainArgs) -> Path:
         from cassie_warp.rl import interface_signature, read_checkpoint
         from cassie_warp.warm_start import check_seed_interface
 
-        if not Path(args.init_from).is_file():
-            raise SystemExit(f"--init-from: checkpoint not found: {args.init_from}")
         with cli.checked("--init-from"):
-            infos = read_checkpoint(args.init_from).get("infos")
-            found = infos.get("interface") if isinstance(infos, dict) else None
-            check_seed_interface(found, interface_signature(args.ppo, args.env.num_actions), args.init_from)
+            expected = interface_signature(args.ppo, args.env.num_actions)
+            check_seed_interface(read_checkpoint(args.init_from), expected, args.init_from)
 
     import torch
 

@@ -49,14 +49,18 @@ def test_other_shape_changes_are_refused():
         widen_actor_state(old, actor_state(11), 10, 11)
 
 
+def seed(interface: dict | None) -> dict:
+    return {"infos": {"interface": interface}}
+
+
 def test_the_seed_must_fit_the_network_and_have_no_more_actions():
     ppo = PPOCfg()
-    check_seed_interface(interface_signature(ppo, 10), interface_signature(ppo, 11), "x.pt")
-    check_seed_interface(interface_signature(ppo, 11), interface_signature(ppo, 11), "x.pt")
+    check_seed_interface(seed(interface_signature(ppo, 10)), interface_signature(ppo, 11), "x.pt")
+    check_seed_interface(seed(interface_signature(ppo, 11)), interface_signature(ppo, 11), "x.pt")
     with pytest.raises(CheckpointError, match="has 11 actions, this environment 10"):
-        check_seed_interface(interface_signature(ppo, 11), interface_signature(ppo, 10), "x.pt")
+        check_seed_interface(seed(interface_signature(ppo, 11)), interface_signature(ppo, 10), "x.pt")
     wider = PPOCfg(rnn_hidden_dim=64)
     with pytest.raises(CheckpointError, match="rnn_hidden_dim: checkpoint 64 vs env/network 128"):
-        check_seed_interface(interface_signature(wider, 10), interface_signature(ppo, 11), "x.pt")
+        check_seed_interface(seed(interface_signature(wider, 10)), interface_signature(ppo, 11), "x.pt")
     with pytest.raises(CheckpointError, match="records no interface"):
-        check_seed_interface(None, interface_signature(ppo, 11), "x.pt")
+        check_seed_interface(seed(None), interface_signature(ppo, 11), "x.pt")

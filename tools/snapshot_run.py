@@ -1,9 +1,9 @@
 """Keep a training run's newest checkpoint in the repository, so that it can be continued anywhere.
 
-Copies the newest ``model_<it>.pt`` of ``--run-dir``, or ``--iteration``'s, (optimizer and normaliser included) to
-``assets/policies/wip/<name>/model.pt``, replacing the one before, with ``progress.json``: the
-iteration, samples and training wall-clock so far, the GPU, the git commit, the latest metrics and
-the command that continues the run.
+Copies the newest ``model_<it>.pt`` of ``--run-dir`` (or ``--iteration``'s; optimizer and
+normaliser included) to ``assets/policies/wip/<name>/model.pt``, replacing the one before, with
+``progress.json``: the iteration, samples and training wall-clock so far, the GPU, the git commit,
+the latest metrics and the command that continues the run.
 
     python tools/snapshot_run.py --run-dir runs/base --name base
     # later, on any machine:
