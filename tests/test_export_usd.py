@@ -171,3 +171,22 @@ def test_frame_rates_and_colours():
     assert green[1] > green[0] and red[0] > red[1]
     assert error_color(0.1) == error_color(0.0) and error_color(0.3) == error_color(1.0)
     assert Gf.Vec3f(*error_color(0.2)) != Gf.Vec3f(*error_color(0.1))
+
+
+render_usd_preview = load_script("render_usd_preview_tool", REPO / "tools" / "render_usd_preview.py")
+
+
+def test_preview_of_the_clip_is_drawn(clip, tmp_path):
+    from matplotlib import image as mpimg
+
+    stage, _ = clip
+    out = render_usd_preview.render_preview(stage.GetRootLayer().realPath, tmp_path / "p.png", frames=2, dpi=40)
+    image = mpimg.imread(out)
+    # Not blank: the ground, bodies and markers give many distinct colours.
+    assert image.shape[0] > 50 and len(np.unique(image.reshape(-1, image.shape[-1]), axis=0)) > 20
+
+
+def test_preview_title_names_the_worlds_and_the_sequence():
+    one = render_usd_preview._title(1, {"policy": "p.pt", "sequence": "[[0.0, 0.0], [0.3, 0.25]]"})
+    assert one.startswith("1 world, p.pt") and "(0, 0) → (0.3, 0.25)" in one
+    assert render_usd_preview._title(3, {}).startswith("3 worlds")

@@ -172,6 +172,14 @@ def _pelvis_path(world) -> np.ndarray:
     return np.array([xf.ComputeLocalToWorldTransform(t).ExtractTranslation() for t in times])[:, :2]
 
 
+def _title(n_worlds: int, info: dict) -> str:
+    title = f"{n_worlds} world{'s' if n_worlds != 1 else ''}, {info.get('policy', '')}; black: pelvis paths"
+    if "sequence" in info:
+        steps = " → ".join(f"({length:g}, {theta:g})" for length, theta in json.loads(info["sequence"]))
+        title += f"\neach foot's commands (L [m], θ [rad]) at its touchdowns: {steps}, the last repeating"
+    return title
+
+
 def render_preview(
     stage_path: str | Path,
     out: str | Path,
@@ -252,7 +260,7 @@ def render_preview(
         plt.cm.ScalarMappable(Normalize(0, top_error), cmap), ax=ax, location="bottom", fraction=0.04, pad=0.08
     )
     bar.set_label("step error [m]: targets (discs) and touchdowns (dots)", fontsize=9)
-    fig.suptitle(f"{len(worlds)} worlds, {info.get('policy', '')}; black: pelvis paths", fontsize=11)
+    fig.suptitle(_title(len(worlds), info), fontsize=11)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi, bbox_inches="tight")
