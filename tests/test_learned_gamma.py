@@ -240,18 +240,18 @@ def test_sim2sim_walks_a_learned_gamma_policy_in_both_simulators(learned_checkpo
     assert set(report["newton"]) == set(report["mujoco"]) == {"constant"}
 
 
-LEARNED_SNAPSHOT = REPO / "assets" / "policies" / "wip" / "learned_gamma_cpu" / "model.pt"
+LEARNED_POLICY = REPO / "assets" / "policies" / "learned_gamma.pt"
 
 
-@pytest.mark.skipif(not LEARNED_SNAPSHOT.is_file(), reason="no committed learned-gamma snapshot")
-def test_the_committed_learned_gamma_snapshot_resumes_in_the_variant_and_acts(tmp_path):
-    args = train.parse_args(["--resume", str(LEARNED_SNAPSHOT), "--run-dir", str(tmp_path), "--device", "cpu"])
+@pytest.mark.skipif(not LEARNED_POLICY.is_file(), reason="no committed learned-gamma policy")
+def test_the_committed_learned_gamma_policy_resumes_in_the_variant_and_acts(tmp_path):
+    args = train.parse_args(["--resume", str(LEARNED_POLICY), "--run-dir", str(tmp_path), "--device", "cpu"])
     assert args.env.commands.gamma_mode == "learned" and args.env.num_actions == 11
     assert args.env.rewards.step_per_time
-    progress = json.loads((LEARNED_SNAPSHOT.parent / "progress.json").read_text())
-    data = read_checkpoint(LEARNED_SNAPSHOT)
-    assert data["infos"]["seeded_from"]["num_actions"] == 10 and progress["iteration"] == data["iter"]
-    policy = cli.load_policy(LEARNED_SNAPSHOT)
+    record = json.loads(LEARNED_POLICY.with_suffix(".json").read_text())
+    data = read_checkpoint(LEARNED_POLICY)
+    assert data["infos"]["seeded_from"]["num_actions"] == 10 and record["iteration"] == data["iter"]
+    policy = cli.load_policy(LEARNED_POLICY)
     env = CassieFootstepEnv(footstep_env_cfg(play=True, num_envs=2, learned_gamma=True), backend="mujoco")
     policy.reset(2)
     obs = env.get_observations()["policy"]

@@ -26,10 +26,10 @@ class PlanEvalCfg:
     policy: Path
     """The walking policy (training checkpoint or exported/policy.pt)."""
     error_model: Path = Path("assets/td2td/td2td_model.pt")
-    """The TD2TD error map (the default is where `tasks/td2td.py package` writes it, not committed yet)."""
+    """The TD2TD error map (default: the committed one, written by `tasks/td2td.py package`)."""
     state_model: Path | None = Path("assets/td2td/state_model.pt")
     """The TD2TD state model (None: the planner looks one step ahead and the IoU is skipped).
-    Nothing writes the default: pass the state_model.pt of `tasks/plan.py train-state`."""
+    Default: the committed one, trained by `tasks/plan.py train-state` on the same collection."""
     out: Path = Path("runs/planning/eval")
     """Where metrics.json, table.md and the figures go."""
     densities: tuple[float, ...] = (0.6, 0.8, 1.0)

@@ -16,15 +16,15 @@ from cassie_warp.td2td.grid import rotate
 @dataclass
 class PlanOnceCfg:
     data: Path = Path("assets/td2td/sample_shard.npz")
-    """TD2TD data holding touchdown states (a shard or a collection folder; the default is where
-    `tasks/td2td.py package` writes its sample, not committed yet)."""
+    """TD2TD data holding touchdown states (a shard or a collection folder; default: the committed
+    sample that `tasks/td2td.py package` wrote)."""
     index: int = 0
     """Which state of the data to plan from."""
     error_model: Path = Path("assets/td2td/td2td_model.pt")
-    """The TD2TD error map (the default is where `tasks/td2td.py package` writes it, not committed yet)."""
+    """The TD2TD error map (default: the committed one, written by `tasks/td2td.py package`)."""
     state_model: Path | None = Path("assets/td2td/state_model.pt")
-    """The TD2TD state model (None: one-step plans only). Nothing writes the default: pass the
-    state_model.pt of `tasks/plan.py train-state`."""
+    """The TD2TD state model (None: one-step plans only; default: the committed one, trained by
+    `tasks/plan.py train-state`)."""
     stones: StoneFieldCfg = field(default_factory=StoneFieldCfg)
     """The field."""
     seed: int = 0

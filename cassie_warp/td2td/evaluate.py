@@ -35,6 +35,8 @@ class EvalCfg:
     """Which states to score: test, val, train (the model's own split) or all."""
     threshold: float = REACHABLE_ERROR
     """Reachable: step error below this [m]."""
+    iou_thresholds: tuple[float, ...] = (0.1, 0.15, 0.2)
+    """Thresholds [m] at which the reachable sets' IoU is also reported (``iou_by_threshold``)."""
     speed_bins: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5)
     """Edges of the pelvis-speed bins [m/s]; the last bin is open-ended."""
     device: str = "cpu"
@@ -58,7 +60,18 @@ def iou(pred: np.ndarray, true: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return np.where(union > 0, inter / np.maximum(union, 1), 1.0)
 
 
-def score(model: TD2TDModel, data: TD2TDData, threshold: float = REACHABLE_ERROR) -> dict:
+def reachable_sets(pred: np.ndarray, y: np.ndarray, mask: np.ndarray, threshold: float):
+    """Predicted and measured reachable sets (error below ``threshold``), their per-state IoU and
+    the IoU pooled over all states' cells."""
+    true_reach = (y < threshold) & mask
+    pred_reach = (pred < threshold) & mask
+    pooled = float((pred_reach & true_reach).sum() / max((pred_reach | true_reach).sum(), 1))
+    return pred_reach, true_reach, iou(pred_reach, true_reach, mask), pooled
+
+
+def score(
+    model: TD2TDModel, data: TD2TDData, threshold: float = REACHABLE_ERROR, iou_thresholds: tuple[float, ...] = ()
+) -> dict:
     """Metrics and maps of ``model`` on every state of ``data``."""
     lab = model.info.get("label", {"fall_error": 1.0, "error_clip": 1.0})
     y, mask = labels(data, lab["fall_error"], lab["error_clip"])
@@ -66,9 +79,14 @@ def score(model: TD2TDModel, data: TD2TDData, threshold: float = REACHABLE_ERROR
     se = (pred - y) ** 2 * mask
     cells = mask.sum(0)
     per_cell = np.where(cells > 0, se.sum(0) / np.maximum(cells, 1), np.nan)
-    true_reach = (y < threshold) & mask
-    pred_reach = (pred < threshold) & mask
-    ious = iou(pred_reach, true_reach, mask)
+    pred_reach, true_reach, ious, pooled = reachable_sets(pred, y, mask, threshold)
+    by_threshold = {}
+    for t in iou_thresholds:
+        _, _, ious_t, pooled_t = reachable_sets(pred, y, mask, t)
+        by_threshold[f"{t:g}"] = {
+            "iou_mean": float(ious_t.mean()) if len(ious_t) else float("nan"),
+            "iou_pooled": pooled_t,
+        }
     area = model.grid.cell_area
     return {
         "pred": pred,
@@ -86,10 +104,11 @@ def score(model: TD2TDModel, data: TD2TDData, threshold: float = REACHABLE_ERROR
             "mae": float((np.abs(pred - y) * mask).sum() / max(mask.sum(), 1)),
             "iou_mean": float(ious.mean()) if len(ious) else float("nan"),
             "iou_median": float(np.median(ious)) if len(ious) else float("nan"),
-            "iou_pooled": float((pred_reach & true_reach).sum() / max((pred_reach | true_reach).sum(), 1)),
+            "iou_pooled": pooled,
             "reachable_area_true_m2": float(true_reach.sum((1, 2)).mean() * area) if len(y) else float("nan"),
             "reachable_area_pred_m2": float(pred_reach.sum((1, 2)).mean() * area) if len(y) else float("nan"),
             "threshold_m": threshold,
+            "iou_by_threshold": by_threshold,
         },
     }
 
@@ -220,7 +239,7 @@ def evaluate(cfg: EvalCfg) -> dict:
     if len(rows) == 0:
         raise SystemExit(f"no {cfg.split} states in {cfg.data}; try --split all")
     part = data.subset(rows)
-    res = score(model, part, cfg.threshold)
+    res = score(model, part, cfg.threshold, cfg.iou_thresholds)
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     area = model.grid.cell_area

@@ -17,6 +17,7 @@ from cassie_warp.td2td.dataset import (
     write_sample,
     write_shard,
 )
+from cassie_warp.td2td.evaluate import reachable_sets, score
 from cassie_warp.td2td.train import labels, masked_mse
 
 
@@ -140,6 +141,29 @@ def test_committed_model_predicts_its_sample():
     assert pred.shape == (len(data), *model.grid.shape) and np.isfinite(pred).all()
     record = json.loads((ASSETS / "td2td_model.json").read_text())
     assert "evaluation" in record and "collection" in record
+    recorded = record["evaluation"]
+    if record["sample_states"] == recorded["states"]:
+        # The sample is the whole test split: scoring it again gives the recorded numbers.
+        again = score(model, data, recorded["threshold_m"], (0.1,))["metrics"]
+        assert again["iou_mean"] == pytest.approx(recorded["iou_mean"], abs=1e-4)
+        assert again["iou_by_threshold"]["0.1"] == pytest.approx(recorded["iou_by_threshold"]["0.1"], abs=1e-4)
+
+
+def test_reachable_set_iou_against_counted_cells():
+    y = np.full((2, 3, 3), 0.5)
+    y[0, 0, :] = 0.05  # state 0 reaches three cells at 0.1 m
+    y[1] = 0.12  # state 1 reaches none at 0.1 m, all nine at 0.15 m
+    pred = y.copy()
+    pred[0, 0, 0] = 0.3  # one of state 0's three predicted unreachable
+    pred[0, 1, 1] = 0.01  # and one more predicted reachable
+    mask = np.ones_like(y, dtype=bool)
+    mask[1, 2, 2] = False
+    _, _, ious, pooled = reachable_sets(pred, y, mask, 0.1)
+    # State 0: intersection 2, union 4; state 1: both sets empty.
+    np.testing.assert_allclose(ious, [0.5, 1.0])
+    assert pooled == pytest.approx(2 / 4)
+    _, true15, ious15, _ = reachable_sets(pred, y, mask, 0.15)
+    assert true15[1].sum() == 8 and ious15[1] == 1.0
 
 
 def test_next_obs_sample_keeps_reached_branches_and_repeats_per_state():
