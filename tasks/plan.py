@@ -41,12 +41,17 @@ Command = (
 def check(cmd) -> None:
     """Missing or unusable files end in one line, before anything is built."""
     if isinstance(cmd, PlanOnceCfg):
-        files = {"TD2TD data": cmd.data, "TD2TD error model": cmd.error_model, "TD2TD state model": cmd.state_model}
+        files = {"TD2TD data": cmd.data, "TD2TD error model": cmd.error_model}
     elif isinstance(cmd, PlanEvalCfg):
         cmd.policy = cli.policy_file(cmd.policy)
-        files = {"policy": cmd.policy, "TD2TD error model": cmd.error_model, "TD2TD state model": cmd.state_model}
+        files = {"policy": cmd.policy, "TD2TD error model": cmd.error_model}
     else:
         files = {"TD2TD data": cmd.data}
+    if isinstance(cmd, (PlanOnceCfg, PlanEvalCfg)):
+        if cmd.walker_states is not None:
+            files["TD2TD walker states"] = cmd.walker_states
+        else:
+            files["TD2TD state model"] = cmd.state_model
     for what, path in files.items():
         if path is not None and not Path(path).exists():
             cli.fail(f"{what} not found: {path} (tasks/td2td.py and tasks/plan.py train-state make them; docs/planning.md)")

@@ -30,6 +30,10 @@ class PlanEvalCfg:
     state_model: Path | None = Path("assets/td2td/state_model.pt")
     """The TD2TD state model (None: the planner looks one step ahead and the IoU is skipped).
     Default: the committed one, trained by `tasks/plan.py train-state` on the same collection."""
+    walker_states: Path | None = None
+    """TD2TD data (a collection folder or a shard) whose recorded touchdown states replace the
+    state model: each step's next state is the recorded walker's of the same foot whose command
+    is nearest the step's (planning.models.WalkerStates)."""
     out: Path = Path("runs/planning/eval")
     """Where metrics.json, table.md and the figures go."""
     densities: tuple[float, ...] = (0.6, 0.8, 1.0)
@@ -82,7 +86,11 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
     t0 = time.time()
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    model = LearnedStepModel.load(str(cfg.error_model), None if cfg.state_model is None else str(cfg.state_model))
+    model = LearnedStepModel.load(
+        str(cfg.error_model),
+        None if cfg.state_model is None else str(cfg.state_model),
+        walker_states=None if cfg.walker_states is None else str(cfg.walker_states),
+    )
     if model.state_model is None:
         cfg.planner.max_steps = 1
     rows, example = [], None

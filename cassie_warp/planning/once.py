@@ -25,6 +25,10 @@ class PlanOnceCfg:
     state_model: Path | None = Path("assets/td2td/state_model.pt")
     """The TD2TD state model (None: one-step plans only; default: the committed one, trained by
     `tasks/plan.py train-state`)."""
+    walker_states: Path | None = None
+    """TD2TD data (a collection folder or a shard) whose recorded touchdown states replace the
+    state model: each step's next state is the recorded walker's of the same foot whose command
+    is nearest the step's (planning.models.WalkerStates)."""
     stones: StoneFieldCfg = field(default_factory=StoneFieldCfg)
     """The field."""
     seed: int = 0
@@ -41,7 +45,11 @@ def plan_once(cfg: PlanOnceCfg) -> dict:
     from cassie_warp.td2td.dataset import load_data
 
     data = load_data(cfg.data)
-    model = LearnedStepModel.load(str(cfg.error_model), None if cfg.state_model is None else str(cfg.state_model))
+    model = LearnedStepModel.load(
+        str(cfg.error_model),
+        None if cfg.state_model is None else str(cfg.state_model),
+        walker_states=None if cfg.walker_states is None else str(cfg.walker_states),
+    )
     fld = field_layout(cfg.stones, cfg.seed, 0)
     # The recorded state stands at the start platform's front, its feet a hip width apart.
     stance = np.array([cfg.stones.start_x - 0.15, 0.1])

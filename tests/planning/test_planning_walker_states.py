@@ -1,0 +1,76 @@
+"""Next-touchdown states looked up among recorded walkers (planning.models.WalkerStates)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cassie_warp.planning.models import LearnedStepModel, WalkerStates
+from cassie_warp.td2td import GridSpec
+from cassie_warp.td2td.dataset import load_data
+
+GRID = GridSpec()
+ASSETS = Path(__file__).resolve().parents[2] / "assets" / "td2td"
+
+
+def walker(left: bool, length: float, theta: float, tag: float) -> np.ndarray:
+    obs = np.zeros(42, np.float32)
+    obs[35:37] = (0.1, 0.99) if left else (-0.1, -0.99)  # sin, cos of the left leg's phase
+    obs[40:42] = (length, theta)
+    obs[0] = tag
+    return obs
+
+
+def test_the_same_foot_and_the_nearest_command_are_picked():
+    walkers = np.stack([
+        walker(True, 0.3, 0.0, 0),
+        walker(True, 0.6, 0.0, 1),
+        walker(False, 0.3, 0.0, 2),
+        walker(False, 0.6, 0.6, 3),  # offset (0.50, 0.34): farther from (0.6, 0) than (0.3, 0) is
+    ])
+    model = WalkerStates(walkers, GRID, batch_size=1)
+    cell = int(GRID.xy_to_cell([0.6, 0.0]))
+    left, right = walker(True, 0.0, 0.0, -1), walker(False, 0.0, 0.0, -1)
+    out = model.predict(np.stack([left, right, left]), [cell, cell, int(GRID.xy_to_cell([0.3, 0.0]))])
+    np.testing.assert_array_equal(out[:, 0], [1, 2, 0])
+    # The lookup hands back copies: a caller writing into them leaves the table as it was.
+    out[:] = 7
+    assert model.obs[1, 0] == 1
+
+
+def test_walkers_of_one_foot_only_are_refused():
+    with pytest.raises(ValueError, match="both feet"):
+        WalkerStates(np.stack([walker(True, 0.3, 0.0, 0)] * 3), GRID)
+    with pytest.raises(ValueError, match="non-empty"):
+        WalkerStates(np.zeros((0, 42)), GRID)
+    with pytest.raises(ValueError, match="2 states but 1 cells"):
+        WalkerStates(np.stack([walker(True, 0.3, 0, 0), walker(False, 0.3, 0, 1)]), GRID).predict(
+            np.zeros((2, 42)), [0]
+        )
+
+
+@pytest.mark.skipif(not (ASSETS / "td2td_model.pt").is_file(), reason="no committed TD2TD model")
+def test_chained_states_stay_recorded_states_of_the_stepping_foot():
+    model = LearnedStepModel.load(
+        str(ASSETS / "td2td_model.pt"), walker_states=str(ASSETS / "sample_shard.npz")
+    )
+    obs = load_data(ASSETS / "sample_shard.npz")["obs"]
+    rng = np.random.default_rng(0)
+    states = obs[rng.integers(0, len(obs), 64)]
+    for _ in range(3):
+        cells = rng.integers(0, GRID.num_cells, len(states))
+        nxt = model.next_states(states, cells)
+        assert all((row == obs).all(1).any() for row in nxt)
+        np.testing.assert_array_equal(np.sign(nxt[:, 36]), np.sign(states[:, 36]))
+        assert model.errors(nxt).shape == (len(states), GRID.num_cells)
+        states = nxt
+
+
+def test_missing_walker_states_are_refused_before_anything_is_built(tmp_path):
+    from helpers import load_script
+
+    plan_task = load_script("plan_task", Path(__file__).resolve().parents[2] / "tasks" / "plan.py")
+    (tmp_path / "em.pt").write_bytes(b"")
+    cfg = plan_task.PlanOnceCfg(data=tmp_path, error_model=tmp_path / "em.pt", walker_states=tmp_path / "none")
+    with pytest.raises(SystemExit, match="TD2TD walker states not found"):
+        plan_task.check(cfg)
