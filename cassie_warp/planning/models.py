@@ -13,7 +13,7 @@ from typing import Protocol
 import numpy as np
 
 from cassie_warp.kernels.observations import POLICY_OBS_LAYOUT
-from cassie_warp.td2td.grid import GridSpec
+from cassie_warp.td2td.grid import GridSpec, polar_to_cartesian
 from cassie_warp.td2td.model import TD2TDModel
 from cassie_warp.td2td.state_model import StateModel
 
@@ -85,7 +85,7 @@ class WalkerStates:
         if obs.ndim != 2 or len(obs) == 0:
             raise ValueError(f"walker states must be a non-empty (W, 42) array, got shape {obs.shape}")
         self.obs, self.grid, self.batch_size = obs, grid, batch_size
-        self._xy = _offsets(obs[:, _COMMAND])
+        self._xy = polar_to_cartesian(obs[:, _COMMAND])
         # The left leg's phase wraps at a left touchdown (cos near 1) and is half way at a right one.
         self._left = obs[:, _CLOCK_COS] > 0
         if self._left.all() or not self._left.any():
@@ -96,7 +96,7 @@ class WalkerStates:
         cells = np.asarray(cells, dtype=np.int64).reshape(-1)
         if len(states) != len(cells):
             raise ValueError(f"{len(states)} states but {len(cells)} cells")
-        target = _offsets(self.grid.cell_commands()[cells])
+        target = self.grid.cell_xy()[cells]
         left = states[:, _CLOCK_COS] > 0
         pick = np.empty(len(states), dtype=np.int64)
         for i in range(0, len(states), self.batch_size):
@@ -105,9 +105,3 @@ class WalkerStates:
             d[left[sl, None] != self._left[None]] = np.inf
             pick[sl] = d.argmin(1)
         return self.obs[pick].copy()
-
-
-def _offsets(commands: np.ndarray) -> np.ndarray:
-    """Polar commands (..., 2) as (L, theta) -> Cartesian offsets (..., 2)."""
-    length, theta = commands[..., 0], commands[..., 1]
-    return np.stack([length * np.cos(theta), length * np.sin(theta)], -1)
