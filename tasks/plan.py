@@ -1,10 +1,9 @@
 """Footstep planning over stepping stones with the TD2TD models.
 
-    python tasks/plan.py train-state --data runs/td2td/data --out runs/td2td/state_model
     python tasks/plan.py once --data runs/td2td/data --error-model runs/td2td/model/td2td_model.pt \
-        --state-model runs/td2td/state_model/state_model.pt
-    python tasks/plan.py evaluate --policy runs/x/exported/policy.pt \
-        --error-model runs/td2td/model/td2td_model.pt --state-model runs/td2td/state_model/state_model.pt --out docs/planning
+        --walker-states runs/td2td/data
+    python tasks/plan.py evaluate --policy assets/policies/base.pt --out docs/planning
+    python tasks/plan.py train-state --data runs/td2td/data --out runs/td2td/state_model
 
 See docs/planning.md.
 """
@@ -48,10 +47,19 @@ def check(cmd) -> None:
     else:
         files = {"TD2TD data": cmd.data}
     if isinstance(cmd, (PlanOnceCfg, PlanEvalCfg)):
-        if cmd.walker_states is not None:
-            files["TD2TD walker states"] = cmd.walker_states
-        else:
-            files["TD2TD state model"] = cmd.state_model
+        try:
+            cmd.planner.validate()
+        except ValueError as e:
+            cli.fail(f"planner: {e}")
+        if cmd.walker_states is not None and cmd.state_model is not None:
+            cli.fail("give --walker-states or --state-model, not both (--walker-states None for the state model)")
+        if cmd.state_model is not None and cmd.planner.other_foot == "alternate":
+            cli.fail(
+                "the state model predicts the same foot's next touchdown only: with --state-model, "
+                "pass --planner.other-foot same_command (or ignore), or plan with --walker-states"
+            )
+        files["TD2TD walker states"] = cmd.walker_states
+        files["TD2TD state model"] = cmd.state_model
     for what, path in files.items():
         if path is not None and not Path(path).exists():
             cli.fail(f"{what} not found: {path} (tasks/td2td.py and tasks/plan.py train-state make them; docs/planning.md)")

@@ -96,7 +96,7 @@ def main(cmd) -> object:
         from cassie_warp.td2td.assets import package
 
         record = package(cmd)
-        result = {"out": str(cmd.out), "sample_states": record["sample_states"]}
+        result = {"out": str(cmd.out), "sample_states": record["sample_states"], "walker_states": record["walker_states"]}
     print(jsonio.dumps(result, indent=2))
     return result
 

@@ -27,13 +27,15 @@ class PlanEvalCfg:
     """The walking policy (training checkpoint or exported/policy.pt)."""
     error_model: Path = Path("assets/td2td/td2td_model.pt")
     """The TD2TD error map (default: the committed one, written by `tasks/td2td.py package`)."""
-    state_model: Path | None = Path("assets/td2td/state_model.pt")
-    """The TD2TD state model (None: the planner looks one step ahead and the IoU is skipped).
-    Default: the committed one, trained by `tasks/plan.py train-state` on the same collection."""
-    walker_states: Path | None = None
-    """TD2TD data (a collection folder or a shard) whose recorded touchdown states replace the
-    state model: each step's next state is the recorded walker's of the same foot whose command
-    is nearest the step's (planning.models.WalkerStates)."""
+    state_model: Path | None = None
+    """The learned TD2TD state model (`tasks/plan.py train-state`), in place of walker states: give
+    it with --walker-states None. It predicts the same foot's next touchdown only, so it needs
+    --planner.other-foot same_command or ignore."""
+    walker_states: Path | None = Path("assets/td2td/walker_states.npz")
+    """Recorded touchdown states (a walker-states file, a TD2TD collection folder or a shard) that
+    give each step's next state: the recorded walker of the foot that moves next whose command is
+    nearest the step's (planning.models.WalkerStates). Default: the committed file, written by
+    `tasks/td2td.py package`. None: the state model, or with neither one-step plans."""
     out: Path = Path("runs/planning/eval")
     """Where metrics.json, table.md and the figures go."""
     densities: tuple[float, ...] = (0.6, 0.8, 1.0)
@@ -72,7 +74,7 @@ def controller(name: str, model, cfg: PlanEvalCfg, stones: StoneFieldCfg):
     if name == "straight":
         return StraightController(cfg.straight_length or stones.pitch)
     if name == "greedy":
-        return GreedyController(model, cfg.planner.threshold, cfg.planner.max_length)
+        return GreedyController(model, cfg.planner)
     raise SystemExit(f"unknown controller {name!r}; choose from {CONTROLLERS}")
 
 

@@ -24,11 +24,9 @@ import torch
 
 from cassie_warp.planning.footholds import Footholds
 from cassie_warp.planning.models import StepModel
-from cassie_warp.planning.planner import NoPath, PlannerCfg, TouchdownState, search
+from cassie_warp.planning.planner import NoPath, PlannerCfg, PlanResult, TouchdownState, first_step_cells, search
 from cassie_warp.planning.stones import StoneField, StoneFieldCfg
 from cassie_warp.planning.terrain import apply_fields, stone_model_xml
-from cassie_warp.td2td.grid import rotate
-from cassie_warp.td2td.model import REACHABLE_ERROR
 
 RUNNING, SUCCESS, FELL, OFF_STONE, TIMED_OUT = 0, 1, -1, -2, -3
 OUTCOMES = {SUCCESS: "success", FELL: "fell", OFF_STONE: "off_stone", TIMED_OUT: "timed_out"}
@@ -106,34 +104,19 @@ class StraightController:
         return self.length, float(np.angle(np.exp(1j * (np.arctan2(d[1], d[0]) - state.heading))))
 
 
-def _safe_cells(model: StepModel, state: TouchdownState, footholds: Footholds, threshold: float, max_length):
-    """Predicted errors, world targets and the mask of commands whose error is under the threshold
-    and under the margin of the stones both feet would land on."""
-    g = model.grid
-    err = model.errors(state.obs[None])[0]
-    off = rotate(g.cell_xy(), state.heading)
-    land = state.stance_xy + off
-    ok = err < threshold
-    if max_length is not None:
-        ok &= g.cell_commands()[:, 0] <= max_length
-    ok[ok] = err[ok] < footholds.margin(land[ok])
-    if state.other_xy is not None:
-        ok[ok] = err[ok] < footholds.margin(state.other_xy + off[ok])
-    return err, land, ok
-
-
 class GreedyController:
     """One step of the TD2TD map: of the commands predicted safe, the one landing nearest the goal;
-    with none, the one whose error most undercuts its margin."""
+    with none, the one whose error most undercuts its margin. ``cfg`` gives the threshold, the
+    length limit and which feet must land on stones (the planner's rule for the first step)."""
 
     name = "greedy"
 
-    def __init__(self, model: StepModel, threshold: float = REACHABLE_ERROR, max_length: float | None = 0.8):
-        self.model, self.threshold, self.max_length = model, threshold, max_length
+    def __init__(self, model: StepModel, cfg: PlannerCfg | None = None):
+        self.model, self.cfg = model, cfg or PlannerCfg()
 
     def __call__(self, world: int, state: TouchdownState, field: StoneField) -> tuple[float, float]:
         fh = field.footholds()
-        err, land, ok = _safe_cells(self.model, state, fh, self.threshold, self.max_length)
+        err, land, _, ok = first_step_cells(state, fh, self.model, self.cfg)
         if ok.any():
             k = np.flatnonzero(ok)[np.argmin(np.linalg.norm(land[ok] - field.goal, axis=1))]
         else:
@@ -150,8 +133,8 @@ class PlannerController:
 
     def __init__(self, model: StepModel, cfg: PlannerCfg | None = None):
         self.model, self.cfg = model, cfg or PlannerCfg()
-        self.greedy = GreedyController(model, self.cfg.threshold, self.cfg.max_length)
-        self.plans: dict[int, list[np.ndarray]] = {}
+        self.greedy = GreedyController(model, self.cfg)
+        self.plans: dict[int, list[PlanResult]] = {}
         self.no_path = 0
 
     def __call__(self, world: int, state: TouchdownState, field: StoneField) -> tuple[float, float]:
@@ -160,7 +143,7 @@ class PlannerController:
         except NoPath:
             self.no_path += 1
             return self.greedy(world, state, field)
-        self.plans.setdefault(world, []).append(result.targets)
+        self.plans.setdefault(world, []).append(result)
         return result.commands[0] if result.commands else (0.0, 0.0)
 
 
@@ -169,7 +152,8 @@ class CrossingResult:
     outcome: np.ndarray
     """(N,) SUCCESS, FELL, OFF_STONE or TIMED_OUT."""
     touchdowns: list[list[tuple[int, float, float, float, float]]] = field(default_factory=list)
-    """Per world: (foot, x, y, target x, target y) of every touchdown, in order."""
+    """Per world: (foot, x, y, target x, target y) of every touchdown, in order; the target is
+    the one that touchdown aimed at."""
 
     def success_rate(self, worlds=None) -> float:
         o = self.outcome if worlds is None else self.outcome[np.asarray(worlds)]
@@ -230,6 +214,8 @@ def cross(
     for t in range(max_steps):
         if status is not None and status.due():
             status(f"step {t} of at most {max_steps}: {outcome_text(outcome)}")
+        # The targets this step's touchdowns aim at: the step replaces them with the next ones.
+        aimed = b.target.numpy().copy()
         obs, _, dones, _ = env.step(policy.act(obs))
         obs = obs["policy"]
         policy.reset_done(dones)
@@ -243,7 +229,7 @@ def cross(
             for w in worlds:
                 foot = int(np.argmax(td[w]))
                 p = pos[w, foot].astype(np.float64)
-                log[w].append((foot, *p, *target[w, foot]))
+                log[w].append((foot, *p, *aimed[w, foot]))
                 count[w] += 1
                 if not footholds[w].contains(p):
                     outcome[w] = OFF_STONE
@@ -252,7 +238,10 @@ def cross(
                 elif count[w] >= cfg.max_touchdowns + cfg.warmup_touchdowns:
                     outcome[w] = TIMED_OUT
                 elif count[w] > cfg.warmup_touchdowns:
-                    state = TouchdownState(state_obs[w], p, float(heading[w]), pos[w, 1 - foot].astype(np.float64))
+                    other = 1 - foot
+                    state = TouchdownState(
+                        state_obs[w], p, float(heading[w]), pos[w, other].astype(np.float64), target[w, other].astype(np.float64)
+                    )
                     chosen.append((w, foot, controller(int(w), state, fields[w])))
             if chosen:
                 w_, f_, c_ = zip(*chosen)

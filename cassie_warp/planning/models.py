@@ -1,13 +1,16 @@
 """The step model a search chains: per touchdown state, each grid command's predicted step error,
-and the state at the next touchdown of the same foot.
+the state at the next touchdown of the same foot and, for plans that give each foot its own
+command, the state at the other foot's next touchdown.
 
 ``LearnedStepModel`` pairs the TD2TD error map with a next-state predictor: the learned TD2TD
-state model, or ``WalkerStates``, which looks the next state up among recorded walkers. Anything
-with the same two methods and a ``grid`` works (the tests use a hand-built linear one).
+state model (same foot only), or ``WalkerStates``, which looks the next state up among recorded
+walkers. Anything with the same methods and a ``grid`` works (the tests use a hand-built linear
+one).
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -27,35 +30,67 @@ class StepModel(Protocol):
     def next_states(self, states: np.ndarray, cells: np.ndarray) -> np.ndarray:
         """(B, 42) states and (B,) flat cells -> (B, 42) states at the next touchdown."""
 
+    def other_foot_states(self, states: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """(B, 42) states and (B,) flat cells -> (B, 42) states at the other foot's next touchdown,
+        the stance foot having been given the cell's command."""
+
 
 class LearnedStepModel:
-    """The TD2TD error map and, for more than one step, the TD2TD state model."""
+    """The TD2TD error map and, for more than one step, the TD2TD state model.
 
-    def __init__(self, error_model: TD2TDModel, state_model: StateModel | WalkerStates | None = None):
+    Error maps are remembered per state (up to ``memo_size`` of them): chained walker states
+    repeat from search to search, so each one's map is computed once."""
+
+    def __init__(
+        self,
+        error_model: TD2TDModel,
+        state_model: StateModel | WalkerStates | None = None,
+        memo_size: int = 16384,
+    ):
         if state_model is not None and state_model.grid != error_model.grid:
             raise ValueError("the error map and the state model use different command grids")
         self.error_model, self.state_model, self.grid = error_model, state_model, error_model.grid
+        self.memo_size = memo_size
+        self._memo: dict[bytes, np.ndarray] = {}
 
     @classmethod
     def load(
         cls, error_model: str, state_model: str | None = None, device: str = "cpu", walker_states: str | None = None
     ) -> LearnedStepModel:
-        """``walker_states`` (TD2TD data) replaces the state model when given."""
+        """The error map with one next-state predictor: ``walker_states`` (a walker-states file or
+        TD2TD data) or ``state_model``, not both; with neither, one-step plans only."""
+        if walker_states is not None and state_model is not None:
+            raise ValueError("give walker states or a state model, not both (--walker-states None for the state model)")
         errors = TD2TDModel.load(error_model, device=device)
         if walker_states is not None:
-            from cassie_warp.td2td.dataset import load_data
-
-            return cls(errors, WalkerStates(load_data(walker_states)["obs"], errors.grid))
+            return cls(errors, WalkerStates.load(walker_states, errors.grid))
         return cls(errors, None if state_model is None else StateModel.load(state_model, device=device))
 
     def errors(self, states: np.ndarray) -> np.ndarray:
-        states = np.asarray(states, dtype=np.float32).reshape(-1, self.error_model.net.in_dim)
-        return self.error_model.predict(states).reshape(len(states), -1)
+        states = np.ascontiguousarray(states, dtype=np.float32).reshape(-1, self.error_model.net.in_dim)
+        keys = [row.tobytes() for row in states]
+        todo = list({k: i for i, k in enumerate(keys) if k not in self._memo}.values())
+        if todo:
+            maps = self.error_model.predict(states[todo]).reshape(len(todo), -1)
+            if len(self._memo) + len(todo) > self.memo_size:
+                self._memo.clear()
+            for i, m in zip(todo, maps):
+                self._memo[keys[i]] = m
+        return np.stack([self._memo[k] for k in keys])
 
     def next_states(self, states: np.ndarray, cells: np.ndarray) -> np.ndarray:
         if self.state_model is None:
             raise ValueError("looking more than one step ahead needs a state model (--state-model)")
         return self.state_model.predict(states, cells)
+
+    def other_foot_states(self, states: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        if not isinstance(self.state_model, WalkerStates):
+            raise ValueError(
+                "planning each foot's own steps needs the other foot's next state, which only recorded "
+                "walker states give (--walker-states); the learned state model predicts the same foot's "
+                "(--planner.other-foot same_command)"
+            )
+        return self.state_model.predict(states, cells, same_foot=False)
 
 
 def _obs_slice(name: str) -> slice:
@@ -69,7 +104,8 @@ def _obs_slice(name: str) -> slice:
 
 # The clock is (sin, cos) of the left leg's phase; the command (L, theta) is the one being walked.
 _CLOCK_COS = _obs_slice("clock").start + 1
-_COMMAND = _obs_slice("command")
+WALKED_COMMAND = _obs_slice("command")
+"""Where a touchdown state's observation holds the command (L, theta) it walks."""
 
 
 class WalkerStates:
@@ -80,28 +116,69 @@ class WalkerStates:
     (docs/planning.md, "Results"). The lookup ignores the state it starts from: under a held
     command the policy's gait settles in a few steps."""
 
-    def __init__(self, walker_obs: np.ndarray, grid: GridSpec, batch_size: int = 4096):
+    @classmethod
+    def load(cls, source: str | Path, grid: GridSpec) -> WalkerStates:
+        """From a TD2TD collection folder, one of its shards, or a walker-states file
+        (``save_walker_states``): all hold the touchdown observations as ``obs``."""
+        source = Path(source)
+        if source.is_dir():
+            from cassie_warp.td2td.dataset import load_data
+
+            return cls(load_data(source)["obs"], grid)
+        if not source.is_file():
+            raise FileNotFoundError(f"no walker states at {source}")
+        with np.load(source, allow_pickle=False) as z:
+            if "obs" not in z.files:
+                raise ValueError(f"{source} holds no touchdown observations ('obs')")
+            return cls(z["obs"], grid)
+
+    def __init__(self, walker_obs: np.ndarray, grid: GridSpec, batch_size: int = 64):
         obs = np.asarray(walker_obs, dtype=np.float32)
         if obs.ndim != 2 or len(obs) == 0:
             raise ValueError(f"walker states must be a non-empty (W, 42) array, got shape {obs.shape}")
-        self.obs, self.grid, self.batch_size = obs, grid, batch_size
-        self._xy = polar_to_cartesian(obs[:, _COMMAND])
+        self.obs, self.grid = obs, grid
+        xy = polar_to_cartesian(obs[:, WALKED_COMMAND])
         # The left leg's phase wraps at a left touchdown (cos near 1) and is half way at a right one.
-        self._left = obs[:, _CLOCK_COS] > 0
-        if self._left.all() or not self._left.any():
+        left = obs[:, _CLOCK_COS] > 0
+        if left.all() or not left.any():
             raise ValueError("walker states must hold touchdowns of both feet")
+        # The pick depends only on the cell and the foot: (2, cells) walker rows, right then left.
+        target = grid.cell_xy()
+        self._pick = np.empty((2, grid.num_cells), dtype=np.int64)
+        for is_left in (0, 1):
+            rows = np.flatnonzero(left == bool(is_left))
+            for i in range(0, len(target), batch_size):
+                d = np.linalg.norm(target[i : i + batch_size, None] - xy[None, rows], axis=-1)
+                self._pick[is_left, i : i + batch_size] = rows[d.argmin(1)]
 
-    def predict(self, states: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    def predict(self, states: np.ndarray, cells: np.ndarray, same_foot: bool = True) -> np.ndarray:
+        """The next touchdown's state of the same foot, or with ``same_foot=False`` of the other
+        foot: the recorded walker of that foot whose command is nearest each cell's."""
         states = np.asarray(states, dtype=np.float32).reshape(-1, self.obs.shape[1])
         cells = np.asarray(cells, dtype=np.int64).reshape(-1)
         if len(states) != len(cells):
             raise ValueError(f"{len(states)} states but {len(cells)} cells")
-        target = self.grid.cell_xy()[cells]
-        left = states[:, _CLOCK_COS] > 0
-        pick = np.empty(len(states), dtype=np.int64)
-        for i in range(0, len(states), self.batch_size):
-            sl = slice(i, i + self.batch_size)
-            d = np.linalg.norm(target[sl, None] - self._xy[None], axis=-1)
-            d[left[sl, None] != self._left[None]] = np.inf
-            pick[sl] = d.argmin(1)
-        return self.obs[pick].copy()
+        left = (states[:, _CLOCK_COS] > 0) == same_foot
+        return self.obs[self._pick[left.astype(np.int64), cells]]
+
+
+WALKER_KEYS = ("obs", "foot", "state_id", "walker_command", "pelvis_vel")
+"""What a walker-states file keeps of each reset state of a collection."""
+
+
+def save_walker_states(data, path: str | Path) -> int:
+    """Write the touchdown states of a TD2TD collection (``dataset.load_data``), without their
+    branch labels, for ``WalkerStates``: a few hundred bytes per state where a shard holds
+    tens of kilobytes. Returns the number of states written."""
+    from cassie_warp import jsonio
+    from cassie_warp.rl import atomic_write_bytes
+
+    arrays = {k: data[k] for k in WALKER_KEYS if k in data.arrays}
+    meta = {"grid": data.grid.to_dict(), "collection": data.meta.get("collection"), "states": len(data)}
+
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, meta=np.array(jsonio.dumps(meta)), **arrays)
+
+    atomic_write_bytes(path, write)
+    return len(data)

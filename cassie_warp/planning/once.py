@@ -8,9 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cassie_warp.planning.planner import NoPath, PlannerCfg, TouchdownState, search
+from cassie_warp.planning.planner import NoPath, PlannerCfg, TouchdownState, first_step_cells, search
 from cassie_warp.planning.stones import StoneFieldCfg, field_layout
-from cassie_warp.td2td.grid import rotate
 
 
 @dataclass
@@ -22,13 +21,12 @@ class PlanOnceCfg:
     """Which state of the data to plan from."""
     error_model: Path = Path("assets/td2td/td2td_model.pt")
     """The TD2TD error map (default: the committed one, written by `tasks/td2td.py package`)."""
-    state_model: Path | None = Path("assets/td2td/state_model.pt")
-    """The TD2TD state model (None: one-step plans only; default: the committed one, trained by
-    `tasks/plan.py train-state`)."""
-    walker_states: Path | None = None
-    """TD2TD data (a collection folder or a shard) whose recorded touchdown states replace the
-    state model: each step's next state is the recorded walker's of the same foot whose command
-    is nearest the step's (planning.models.WalkerStates)."""
+    state_model: Path | None = None
+    """A learned state model in place of walker states (with --walker-states None and
+    --planner.other-foot same_command or ignore)."""
+    walker_states: Path | None = Path("assets/td2td/walker_states.npz")
+    """Recorded touchdown states the search chains (default: the committed ones; see
+    `plan.py evaluate --help`). None: the state model, or with neither one-step plans."""
     stones: StoneFieldCfg = field(default_factory=StoneFieldCfg)
     """The field."""
     seed: int = 0
@@ -51,9 +49,11 @@ def plan_once(cfg: PlanOnceCfg) -> dict:
         walker_states=None if cfg.walker_states is None else str(cfg.walker_states),
     )
     fld = field_layout(cfg.stones, cfg.seed, 0)
-    # The recorded state stands at the start platform's front, its feet a hip width apart.
-    stance = np.array([cfg.stones.start_x - 0.15, 0.1])
-    state = TouchdownState(data["obs"][cfg.index], stance, 0.0, stance - [0.0, 0.2])
+    # The recorded state stands at the start platform's front, its feet a hip width apart, the
+    # stance foot on its own side (foot 0 is the left).
+    side = 1.0 if data["foot"][cfg.index] == 0 else -1.0
+    stance = np.array([cfg.stones.start_x - 0.15, 0.1 * side])
+    state = TouchdownState(data["obs"][cfg.index], stance, 0.0, stance - [0.0, 0.2 * side])
     result, fig = plan_and_draw(state, fld, model, cfg.planner, draw=cfg.out is not None)
     if fig is not None:
         Path(cfg.out).parent.mkdir(parents=True, exist_ok=True)
@@ -62,28 +62,13 @@ def plan_once(cfg: PlanOnceCfg) -> dict:
     return result
 
 
-def first_steps(state: TouchdownState, footholds, model, cfg: PlannerCfg) -> tuple[np.ndarray, np.ndarray]:
-    """Where the grid's commands from ``state`` land, for those the model calls reachable (error
-    under the threshold, length within the limit), and which of them the search may take: the
-    error also under the margin of the stone each foot lands on."""
-    err = model.errors(np.asarray(state.obs)[None])[0]
-    offsets = rotate(model.grid.cell_xy(), state.heading)
-    land = np.asarray(state.stance_xy) + offsets
-    reach = err < cfg.threshold
-    if cfg.max_length is not None:
-        reach &= model.grid.cell_commands()[:, 0] <= cfg.max_length
-    safe = err < footholds.margin(land)
-    if state.other_xy is not None:
-        safe &= err < footholds.margin(np.asarray(state.other_xy) + offsets)
-    return land[reach], safe[reach]
-
-
 def plan_and_draw(state: TouchdownState, fld, model, cfg: PlannerCfg, draw: bool = True):
     """The plan (or why there is none) and, with ``draw``, the figure: the field, the first step's
     reachable cells and the plan's targets. A search that finds nothing still shows where the
     first step could go, which is what tells a field too sparse from a model too pessimistic."""
     footholds = fld.footholds()
-    land, safe = first_steps(state, footholds, model, cfg)
+    _, land, reach, safe = first_step_cells(state, footholds, model, cfg)
+    land, safe = land[reach], safe[reach]
     out = {"reachable_cells": int(len(land)), "reachable_on_stones": int(safe.sum())}
     try:
         result = search(state, fld.goal, footholds, model, cfg)
@@ -103,7 +88,7 @@ def plan_and_draw(state: TouchdownState, fld, model, cfg: PlannerCfg, draw: bool
         return out, None
     from cassie_warp.planning.plots import field_figure
 
-    plans = [] if result is None else [result.targets]
+    plans = [] if result is None else [result]
     title = "plan (no simulation)" if result is not None else f"no plan: {out['reason']}"
     fig = field_figure(fld, [], plans, title=title, reachable=(land, safe), stance=state.stance_xy)
     return out, fig

@@ -3,17 +3,24 @@
     from cassie_warp.planning import plan, TouchdownState
     commands = plan(TouchdownState(obs, stance_xy, heading, other_xy), goal_xy, footholds, model)
 
-A breadth-first beam search over the command grid: layer k holds plans of k steps of the stance
-foot. A command is allowed when its predicted step error is under the reachability threshold and
-under the margin of the foothold its target lands on, so that the touchdown stays on that stone.
-The first layer with a plan whose target is within ``goal_radius`` of the goal gives the answer,
-which therefore has the fewest steps the search saw (among them, the smallest summed error).
-Without a beam limit and with a state-independent model this is exact.
+A breadth-first beam search over the command grid: layer k holds plans of k touchdowns. A command
+is allowed when its predicted step error is under the reachability threshold and under the margin
+of the foothold its target lands on, so that the touchdown stays on that stone. The first layer
+with a plan whose target is within ``goal_radius`` of the goal gives the answer, which therefore
+has the fewest touchdowns the search saw (among them, the smallest summed error). Without a beam
+limit and with a state-independent model this is exact.
 
-Under the data's constant-command convention the other foot's touchdown in between takes the same
-command (from its own last touchdown); when ``other_xy`` is known its landing must be on a
-foothold with the same margin rule. Execution re-plans at every touchdown from the measured state
-(``cassie_warp.planning.execute``), so only each plan's first command is ever walked.
+How the other foot enters (``PlannerCfg.other_foot``):
+- ``alternate``: the feet take turns, each with its own command from its own touchdown, as
+  execution walks them. The other foot first lands on its pending target; the next layer plans
+  its step from there, from the state at its touchdown (``StepModel.other_foot_states``).
+- ``same_command``: the other foot's touchdown in between repeats the stance foot's command (the
+  TD2TD data's convention) and must land on a foothold by the same margin rule; layers are steps
+  of the stance foot.
+- ``ignore``: the stance foot alone, as every rule does when the other foot's position is unknown.
+
+Execution re-plans at every touchdown from the measured state (``cassie_warp.planning.execute``),
+so only each plan's first command is ever walked.
 """
 
 from __future__ import annotations
@@ -23,8 +30,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cassie_warp.planning.footholds import Footholds
-from cassie_warp.planning.models import StepModel
-from cassie_warp.td2td.grid import rotate
+from cassie_warp.planning.models import WALKED_COMMAND, StepModel
+from cassie_warp.td2td.grid import polar_to_cartesian, rotate
 from cassie_warp.td2td.model import REACHABLE_ERROR
 
 
@@ -42,14 +49,24 @@ class TouchdownState:
     """Reference heading [rad]: the command frame's x axis."""
     other_xy: np.ndarray | None = None
     """World position of the other foot's last touchdown [m]; None skips its checks."""
+    other_target: np.ndarray | None = None
+    """Where the other foot, now in swing, lands next [m] (its target); None: at ``other_xy``."""
+
+    def other_landing(self) -> np.ndarray | None:
+        return self.other_xy if self.other_target is None else self.other_target
+
+
+OTHER_FOOT_RULES = ("alternate", "same_command", "ignore")
 
 
 @dataclass
 class PlannerCfg:
     threshold: float = REACHABLE_ERROR
     """A step is allowed only with a predicted error below this [m] (and below its margin)."""
-    max_steps: int = 12
-    """Longest plan searched (steps of the stance foot)."""
+    other_foot: str = "alternate"
+    """How the other foot is planned: alternate, same_command or ignore (module docstring)."""
+    max_steps: int = 16
+    """Longest plan searched: touchdowns of either foot (alternate), else of the stance foot."""
     beam: int | None = 256
     """Plans kept per layer, nearest the goal first (None: all; exact but slow)."""
     resolution: float = 0.02
@@ -58,6 +75,36 @@ class PlannerCfg:
     """A plan ends when the stance foot's target is this close to the goal [m]."""
     max_length: float | None = 0.8
     """Commands longer than this [m] are never chosen (the policy's training range); None: any."""
+    safety: float = 0.0
+    """A step is allowed only when its predicted error plus this is under its stone's margin [m]:
+    room for the map's own error."""
+    max_change: float | None = 0.3
+    """Largest change [m] from one command to the next, as heading-frame offsets; the first is
+    measured against the command the state walks (its observation's). Larger jumps leave the
+    settled gaits the error map was trained on, where its predictions are too optimistic. None:
+    any."""
+    min_width: float | None = 0.1
+    """Least lateral distance [m] from the other foot's landing to a step's, each foot on its own
+    side of the heading (alternate plans): the legs never cross. None: no limit."""
+    margin_resolution: float | None = 0.01
+    """Margins are looked up on a raster of this spacing [m] (footholds.MarginMap), conservative
+    by 0.7 of it; None: computed exactly against every stone, several times slower."""
+
+    def validate(self) -> None:
+        if self.other_foot not in OTHER_FOOT_RULES:
+            raise ValueError(f"other_foot must be one of {OTHER_FOOT_RULES}, got {self.other_foot!r}")
+        if self.max_steps < 1 or self.threshold <= 0 or self.goal_radius < 0 or self.resolution <= 0:
+            raise ValueError("max_steps must be >= 1, threshold and resolution positive, goal_radius >= 0")
+        if self.beam is not None and self.beam < 1:
+            raise ValueError(f"beam must be >= 1 or None, got {self.beam}")
+        if self.safety < 0:
+            raise ValueError(f"safety must be non-negative, got {self.safety}")
+        if self.max_change is not None and self.max_change <= 0:
+            raise ValueError(f"max_change must be positive or None, got {self.max_change}")
+        if self.min_width is not None and self.min_width < 0:
+            raise ValueError(f"min_width must be non-negative or None, got {self.min_width}")
+        if self.margin_resolution is not None and self.margin_resolution <= 0:
+            raise ValueError(f"margin_resolution must be positive or None, got {self.margin_resolution}")
 
 
 @dataclass
@@ -67,86 +114,152 @@ class PlanResult:
     cells: list[int]
     """The commands' flat grid cells."""
     targets: np.ndarray
-    """(steps, 2) the stance foot's planned touchdown targets, world frame [m]."""
+    """(steps, 2) each step's planned touchdown target, world frame [m]."""
     errors: np.ndarray
     """(steps,) each step's predicted error [m]."""
     expanded: int = 0
     """Search nodes expanded."""
     other_targets: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    """(steps, 2) the other foot's implied targets (empty when it was not modelled)."""
+    """(steps, 2) the other foot's implied targets under ``same_command`` (else empty)."""
+    feet: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
+    """(steps,) which foot each step moves: 0 the stance foot, 1 the other (alternate only)."""
+
+
+def first_step_cells(state: TouchdownState, footholds: Footholds, model: StepModel, cfg: PlannerCfg):
+    """The first step from ``state``: (cells,) predicted errors, (cells, 2) world targets, the
+    cells the model calls reachable (error under the threshold, length within the limit) and
+    those of them whose error is also under the margin of each stone the rule lands a foot on."""
+    g = model.grid
+    err = model.errors(np.asarray(state.obs)[None])[0]
+    offsets = rotate(g.cell_xy(), state.heading)
+    land = np.asarray(state.stance_xy, dtype=np.float64) + offsets
+    reach = (err < cfg.threshold) & close_to_walked(np.asarray(state.obs)[None], g, cfg.max_change)[0]
+    if cfg.max_length is not None:
+        reach &= g.cell_commands()[:, 0] <= cfg.max_length
+    other = state.other_landing()
+    if cfg.other_foot == "alternate" and other is not None and cfg.min_width is not None:
+        other = np.asarray(other, dtype=np.float64)
+        side = _side(np.asarray(state.stance_xy) - other, state.heading)
+        reach &= side * _lateral(land - other, state.heading) >= cfg.min_width
+    safe = reach & (err + cfg.safety < footholds.margin(land))
+    if cfg.other_foot == "same_command" and other is not None:
+        safe &= err + cfg.safety < footholds.margin(np.asarray(state.other_xy) + offsets)
+    return err, land, reach, safe
+
+
+def _lateral(d: np.ndarray, heading: float) -> np.ndarray:
+    """Components of offsets (..., 2) along the heading frame's left axis."""
+    return d[..., 1] * np.cos(heading) - d[..., 0] * np.sin(heading)
+
+
+def _side(d: np.ndarray, heading: float) -> float:
+    """+1 when offset ``d`` (the stance foot from the other) points left of the heading, else -1."""
+    return 1.0 if _lateral(np.asarray(d, dtype=np.float64), heading) >= 0 else -1.0
+
+
+def close_to_walked(states: np.ndarray, grid, max_change: float | None) -> np.ndarray:
+    """(B, cells) whether each cell's offset is within ``max_change`` [m] of the command each state
+    walks (its observation's), both as heading-frame offsets; all True when None."""
+    if max_change is None:
+        return np.ones((len(states), grid.num_cells), dtype=bool)
+    walked = polar_to_cartesian(np.asarray(states)[:, WALKED_COMMAND])
+    return np.linalg.norm(grid.cell_xy()[None] - walked[:, None], axis=-1) <= max_change
 
 
 def search(
     state: TouchdownState, goal, footholds: Footholds, model: StepModel, cfg: PlannerCfg | None = None
 ) -> PlanResult:
-    """The fewest-step plan from ``state`` to ``goal``; raises ``NoPath`` when none is found."""
+    """The fewest-touchdown plan from ``state`` to ``goal``; raises ``NoPath`` when none is found."""
     cfg = cfg or PlannerCfg()
+    cfg.validate()
     g = model.grid
     goal = np.asarray(goal, dtype=np.float64)
     stance = np.asarray(state.stance_xy, dtype=np.float64)
     if np.linalg.norm(stance - goal) <= cfg.goal_radius:
         return PlanResult([], [], np.zeros((0, 2)), np.zeros(0))
+    rule = cfg.other_foot if state.other_landing() is not None else "ignore"
     offsets = rotate(g.cell_xy(), state.heading)
     commands = g.cell_commands()
     allowed = np.ones(g.num_cells, dtype=bool) if cfg.max_length is None else commands[:, 0] <= cfg.max_length
-    two_feet = state.other_xy is not None
-    # Node arrays of the current layer; ``trail`` keeps (parent, cell, error) per layer for the answer.
+    margins = footholds if cfg.margin_resolution is None else footholds.rasterized(cfg.margin_resolution)
+    # A node holds the state at the touchdown of the foot that moves next, that foot's position
+    # and the other foot's (where it stands, or under alternate where it will land first).
     states = np.asarray(state.obs, dtype=np.float32).reshape(1, -1)
-    feet = np.concatenate([stance, state.other_xy if two_feet else stance]).reshape(1, 4)
+    second = {"ignore": stance, "same_command": state.other_xy, "alternate": state.other_landing()}[rule]
+    second = np.asarray(second, dtype=np.float64)
+    feet = np.concatenate([stance, second]).reshape(1, 4)
     cost = np.zeros(1)
-    trail: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    # Under alternate the moving foot changes side every layer: +1 left of the other foot.
+    side = _side(stance - second, state.heading)
+    trail: list[tuple[np.ndarray, ...]] = []
     expanded = 0
     for depth in range(1, cfg.max_steps + 1):
         err = model.errors(states)
         expanded += len(states)
         land = feet[:, None, :2] + offsets[None]
-        ok = allowed[None] & (err < cfg.threshold) & (err < footholds.margin(land))
-        if two_feet:
+        ok = allowed[None] & (err < cfg.threshold) & close_to_walked(states, g, cfg.max_change)
+        ok[ok] = err[ok] + cfg.safety < margins.margin(land[ok])
+        if rule == "same_command":
             other = feet[:, None, 2:] + offsets[None]
-            ok &= err < footholds.margin(other)
+            ok[ok] = err[ok] + cfg.safety < margins.margin(other[ok])
+        if rule == "alternate" and cfg.min_width is not None:
+            ok &= side * _lateral(land - feet[:, None, 2:], state.heading) >= cfg.min_width
+            side = -side
         parent, cell = np.nonzero(ok)
         if len(parent) == 0:
             break
         e = err[parent, cell]
         child_cost = cost[parent] + e
-        child_feet = np.concatenate([land[parent, cell], (other if two_feet else land)[parent, cell]], -1)
-        dist = np.linalg.norm(child_feet[:, :2] - goal, axis=-1)
+        moved = land[parent, cell]
+        if rule == "alternate":
+            child_feet = np.concatenate([feet[parent, 2:], moved], -1)
+        elif rule == "same_command":
+            child_feet = np.concatenate([moved, other[parent, cell]], -1)
+        else:
+            child_feet = np.concatenate([moved, moved], -1)
+        dist = np.linalg.norm(moved - goal, axis=-1)
         hit = np.flatnonzero(dist <= cfg.goal_radius)
         if len(hit):
             best = hit[np.argmin(child_cost[hit])]
-            trail.append((parent, cell, e))
-            return _unwind(trail, best, g, state, offsets, two_feet, expanded)
+            trail.append((parent, cell, e, moved, child_feet))
+            return _unwind(trail, best, g, rule, expanded)
         # Plans with both feet in the same cells are merged, the cheapest kept; the rest go
-        # nearest the goal first.
+        # nearest the goal first (both feet's distances summed).
         key = np.floor(child_feet / cfg.resolution).astype(np.int64)
         order = np.lexsort((child_cost, *key.T[::-1]))
         same = np.all(key[order][1:] == key[order][:-1], axis=1)
         keep = order[np.concatenate([[True], ~same])]
-        keep = keep[np.lexsort((child_cost[keep], dist[keep]))]
+        progress = dist + np.linalg.norm(child_feet[:, :2] - goal, axis=-1)
+        keep = keep[np.lexsort((child_cost[keep], progress[keep]))]
         if cfg.beam is not None:
             keep = keep[: cfg.beam]
-        trail.append((parent[keep], cell[keep], e[keep]))
+        trail.append((parent[keep], cell[keep], e[keep], moved[keep], child_feet[keep]))
         if depth < cfg.max_steps:
-            states = model.next_states(states[parent[keep]], cell[keep])
+            step = model.other_foot_states if rule == "alternate" else model.next_states
+            states = step(states[parent[keep]], cell[keep])
         feet, cost = child_feet[keep], child_cost[keep]
     where = ", ".join(f"{v:.3g}" for v in goal)
-    raise NoPath(f"no plan of at most {cfg.max_steps} steps reaches ({where}) over {len(footholds)} footholds")
+    raise NoPath(f"no plan of at most {cfg.max_steps} touchdowns reaches ({where}) over {len(footholds)} footholds")
 
 
-def _unwind(trail, index, grid, state, offsets, two_feet, expanded) -> PlanResult:
-    cells, errors = [], []
-    for parent, cell, e in reversed(trail):
+def _unwind(trail, index, grid, rule, expanded) -> PlanResult:
+    cells, errors, targets, others = [], [], [], []
+    for parent, cell, e, moved, child_feet in reversed(trail):
         cells.append(int(cell[index]))
         errors.append(float(e[index]))
+        targets.append(moved[index])
+        others.append(child_feet[index, 2:])
         index = parent[index]
     cells.reverse()
     errors.reverse()
-    steps = offsets[cells]
-    targets = np.asarray(state.stance_xy, dtype=np.float64) + np.cumsum(steps, axis=0)
-    other = np.asarray(state.other_xy, dtype=np.float64) + np.cumsum(steps, axis=0) if two_feet else np.zeros((0, 2))
+    targets.reverse()
+    others.reverse()
+    n = len(cells)
+    other = np.array(others) if rule == "same_command" else np.zeros((0, 2))
+    feet = (np.arange(n) % 2).astype(np.int8) if rule == "alternate" else np.zeros(n, dtype=np.int8)
     cmd = grid.cell_commands()[cells]
     return PlanResult(
-        [(float(L), float(t)) for L, t in cmd], cells, targets, np.array(errors), expanded, other
+        [(float(L), float(t)) for L, t in cmd], cells, np.array(targets), np.array(errors), expanded, other, feet
     )
 
 

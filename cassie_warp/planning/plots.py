@@ -17,7 +17,8 @@ def _plt():
 
 
 def field_figure(field: StoneField, touchdowns, plans=(), title: str = "", reachable=None, stance=None):
-    """Stones (missing ones dashed), the first plan's targets, and every executed touchdown;
+    """Stones (missing ones dashed), the first plan's targets per foot (``plans``: planner
+    ``PlanResult``s), and every executed touchdown;
     ``reachable`` = (points (K, 2), on_stones (K,)) adds the first step's reachable landings, and
     ``stance`` the foot they start from."""
     plt = _plt()
@@ -38,10 +39,12 @@ def field_figure(field: StoneField, touchdowns, plans=(), title: str = "", reach
         ax.plot(*points[ok].T, ".", color="tab:blue", ms=4, label="reachable first step, safe")
     if stance is not None:
         ax.plot(*np.asarray(stance), "s", color="k", ms=6, label="stance foot")
-    for k, targets in enumerate(plans[:1]):
-        t = np.asarray(targets)
-        if len(t):
-            ax.plot(t[:, 0], t[:, 1], "o--", color="tab:blue", mfc="none", label="first plan (stance foot)")
+    for result in plans[:1]:
+        t, feet = np.asarray(result.targets).reshape(-1, 2), np.asarray(result.feet)
+        for foot, colour, name in ((0, "tab:blue", "stance foot"), (1, "tab:purple", "other foot")):
+            m = feet == foot
+            if m.any():
+                ax.plot(t[m, 0], t[m, 1], "o--", color=colour, mfc="none", label=f"first plan ({name})")
     td = np.asarray(touchdowns, dtype=float).reshape(-1, 5)
     for foot, colour, name in ((0, "tab:red", "left"), (1, "tab:green", "right")):
         m = td[:, 0] == foot

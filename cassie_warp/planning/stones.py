@@ -88,7 +88,13 @@ class StoneField:
         return self.cfg.boxes()
 
     def footholds(self) -> Footholds:
-        return Footholds(self.boxes[self.present])
+        """The present boxes; the same object on every call, so that its margin raster
+        (``Footholds.rasterized``) is built once per field."""
+        cached = self.__dict__.get("_footholds")
+        if cached is None:
+            cached = Footholds(self.boxes[self.present])
+            object.__setattr__(self, "_footholds", cached)
+        return cached
 
     def heights(self) -> np.ndarray:
         """Top of every box [m]: 0 where present, below the pit floor where missing."""

@@ -1,4 +1,5 @@
-"""Package a trained model and a small sample of its data for committing (assets/td2td/).
+"""Package a trained model, a small sample of its data and the collection's touchdown states for
+committing (assets/td2td/).
 
 The sample holds test-split states only, so ``evaluate --split all`` on it scores the model on
 states it never trained on.
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cassie_warp.planning.models import save_walker_states
 from cassie_warp.rl import atomic_write_bytes, atomic_write_json
 from cassie_warp.td2td.dataset import load_data, write_sample
 from cassie_warp.td2td.evaluate import select
@@ -33,6 +35,9 @@ class PackageCfg:
     """States in the sample shard (fewer if it would pass max_bytes)."""
     max_bytes: int = 2_000_000
     """Size limit of the sample shard."""
+    walker_states: bool = True
+    """Also write walker_states.npz: every state's touchdown observation, without its labels,
+    which the planner chains (planning.models.WalkerStates)."""
 
 
 def package(cfg: PackageCfg) -> dict:
@@ -44,8 +49,9 @@ def package(cfg: PackageCfg) -> dict:
     if len(rows) == 0:
         rows = np.arange(len(data))
     written = write_sample(data, rows[: cfg.sample_states], out / "sample_shard.npz", cfg.max_bytes)
+    walkers = save_walker_states(data, out / "walker_states.npz") if cfg.walker_states else 0
     atomic_write_bytes(out / "td2td_model.pt", lambda tmp: shutil.copyfile(cfg.model, tmp))
-    record = {"model": model.info, "grid": model.grid.to_dict(), "sample_states": written}
+    record = {"model": model.info, "grid": model.grid.to_dict(), "sample_states": written, "walker_states": walkers}
     sidecar = Path(cfg.model).with_suffix(".json")
     if sidecar.is_file():
         record["training"] = json.loads(sidecar.read_text())

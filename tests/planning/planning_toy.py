@@ -33,6 +33,9 @@ class LinearToyModel:
         u = self.grid.cell_xy()[np.asarray(cells)]
         return (s @ self.A.T + u @ self.B.T).astype(np.float32)
 
+    # Both feet share the toy's dynamics: the other foot's easy step is the stance foot's last one.
+    other_foot_states = next_states
+
 
 def toy_state(step_xy) -> np.ndarray:
     s = np.zeros(42, dtype=np.float32)

@@ -11,7 +11,7 @@ from cassie_warp.td2td.grid import GridSpec
 # The toy's easy step is the cell at (0.325, 0.025) m; with errors the L-inf distance from it and
 # a threshold of 0.125 m, the 5 x 5 cells around it are reachable.
 EASY = (0.325, 0.025)
-CFG = PlannerCfg(threshold=0.125, beam=None, max_steps=4)
+CFG = PlannerCfg(threshold=0.125, beam=None, max_steps=4, max_change=None)
 
 
 def lines(fig) -> dict:
@@ -24,7 +24,7 @@ def test_no_plan_still_draws_the_field_and_the_reachable_cells():
     stance = np.array([0.2, 0.1])
     state = TouchdownState(toy_state(EASY), stance, 0.0)
     result, fig = once.plan_and_draw(state, fld, LinearToyModel(GridSpec(), fixed=True), CFG)
-    assert result["path"] is False and "no plan of at most 4 steps" in result["reason"]
+    assert result["path"] is False and "no plan of at most 4 touchdowns" in result["reason"]
     assert result["reachable_cells"] == 25 and result["reachable_on_stones"] == 0
     drawn = lines(fig)
     off = drawn["reachable first step, off the stones' margins"]
@@ -40,7 +40,7 @@ def test_plan_once_saves_the_figure_without_a_plan(tmp_path, monkeypatch):
     import cassie_warp.planning.models as models
     import cassie_warp.td2td.dataset as dataset
 
-    monkeypatch.setattr(dataset, "load_data", lambda path: {"obs": toy_state(EASY)[None]})
+    monkeypatch.setattr(dataset, "load_data", lambda path: {"obs": toy_state(EASY)[None], "foot": np.zeros(1, np.int8)})
     monkeypatch.setattr(models.LearnedStepModel, "load", lambda *a, **k: LinearToyModel(GridSpec(), fixed=True))
     cfg = once.PlanOnceCfg(stones=StoneFieldCfg(density=0.0), planner=CFG, out=tmp_path / "plots" / "plan.png")
     result = once.plan_once(cfg)
@@ -53,7 +53,7 @@ def test_a_plan_is_drawn_with_its_reachable_cells():
     # A full field: the planner finds a way, and the first step has safe landings on the stones.
     fld = field_layout(StoneFieldCfg(density=1.0, gap=0.02), seed=0, world=0)
     state = TouchdownState(toy_state(EASY), np.array([0.2, 0.1]), 0.0)
-    result, fig = once.plan_and_draw(state, fld, LinearToyModel(GridSpec(), fixed=True), PlannerCfg(threshold=0.125))
+    result, fig = once.plan_and_draw(state, fld, LinearToyModel(GridSpec(), fixed=True), PlannerCfg(threshold=0.125, max_change=None))
     assert result["path"] is True and result["reachable_on_stones"] > 0
     drawn = lines(fig)
     assert len(drawn["reachable first step, safe"]) == result["reachable_on_stones"]

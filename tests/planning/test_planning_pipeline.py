@@ -61,10 +61,14 @@ def test_planning_pipeline(tiny_checkpoint, tmp_path, capsys):
     torch.manual_seed(0)
     TD2TDModel(TD2TDNet(30, 30), GridSpec()).save(tmp_path / "em.pt")
 
+    # The collection's states all switch at one touchdown of one foot: the learned state model,
+    # which chains the same foot, and not walker states, which need both feet.
     once = plan_task.PlanOnceCfg(
-        data=tmp_path / "data", error_model=tmp_path / "em.pt", state_model=Path(state_model), out=tmp_path / "p.png"
-    )
+        data=tmp_path / "data", error_model=tmp_path / "em.pt", state_model=Path(state_model), walker_states=None,
+        out=tmp_path / "p.png",
+    )  # fmt: skip
     once.planner.max_steps = 3
+    once.planner.other_foot = "same_command"
     result = plan_task.main(once)
     assert result["path"] is False or len(result["commands"]) <= 3
 
@@ -73,12 +77,14 @@ def test_planning_pipeline(tiny_checkpoint, tmp_path, capsys):
     from cassie_warp.planning.stones import StoneFieldCfg
 
     ev = PlanEvalCfg(
-        policy=tiny_checkpoint, error_model=tmp_path / "em.pt", state_model=Path(state_model), out=tmp_path / "eval",
+        policy=tiny_checkpoint, error_model=tmp_path / "em.pt", state_model=Path(state_model), walker_states=None,
+        out=tmp_path / "eval",
         densities=(0.8,), gaps=(0.1,), fields=2, stones=StoneFieldCfg(rows=2, cols=3),
         crossing=CrossingCfg(max_touchdowns=3, cycle_steps=8.0, device="cpu"),
         reach_states=1, reach_sequences=4, reach_switch_touchdown=2,
     )  # fmt: skip
     ev.planner.max_steps = 3
+    ev.planner.other_foot = "same_command"
     capsys.readouterr()
     plan_task.main(ev)
     err = capsys.readouterr().err

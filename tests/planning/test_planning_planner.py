@@ -1,6 +1,7 @@
 """The footstep planner on small fields with a toy model: the known shortest path, and no path."""
 
 from collections import deque
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from cassie_warp.td2td.grid import GridSpec
 # State-independent toy: the easy step is the cell at (0.325, 0.025) m; errors are L-inf distances
 # from it, so commands within 0.1 m of it per axis have errors 0, 0.05 or 0.1 m (< 0.125).
 EASY = (0.325, 0.025)
-CFG = PlannerCfg(threshold=0.125, beam=None, goal_radius=0.01, max_steps=8, max_length=None)
+CFG = PlannerCfg(threshold=0.125, beam=None, goal_radius=0.01, max_steps=8, max_length=None, max_change=None)
 STANCE = np.array([-0.025, -0.025])
 
 
@@ -58,11 +59,44 @@ def test_the_other_foot_needs_stones_too():
     missing = right.pop(2)
     state = TouchdownState(toy_state(EASY), lf, other_xy=rf)
     goal = lf + 3 * np.asarray(EASY)
-    with pytest.raises(NoPath):
-        plan(state, goal, Footholds(left + right), toy(), CFG)
-    result = search(state, goal, Footholds(left + right + [missing]), toy(), CFG)
+    for rule in ("same_command", "alternate"):
+        cfg = replace(CFG, other_foot=rule)
+        with pytest.raises(NoPath):
+            plan(state, goal, Footholds(left + right), toy(), cfg)
+    cfg = replace(CFG, other_foot="same_command")
+    result = search(state, goal, Footholds(left + right + [missing]), toy(), cfg)
     assert len(result.commands) == 3
     np.testing.assert_allclose(result.other_targets[-1], rf + 3 * np.asarray(EASY), atol=1e-9)
+    # Ignoring the other foot, its row does not matter.
+    assert len(search(state, goal, Footholds(left + right), toy(), replace(CFG, other_foot="ignore")).commands) == 3
+
+
+def test_alternate_plans_give_each_foot_its_own_steps_from_its_pending_target():
+    # The right foot swings towards a stone ahead (its target); from where it stands now, the
+    # stance foot's command would put it in the pit. Alternating, each foot steps from its own
+    # stone; repeating the stance foot's command, no plan exists.
+    lf, rf = np.array([-0.025, 0.175]), np.array([-0.025, -0.175])
+    r_target = rf + np.asarray(EASY) + [0.0, -0.1]
+    left = [square(*lf, 0.06)] + line(lf, 3)
+    right = [square(*r_target, 0.06)] + line(r_target, 3)
+    fh = Footholds(left + right)
+    state = TouchdownState(toy_state(EASY), lf, other_xy=rf, other_target=r_target)
+    goal = lf + 3 * np.asarray(EASY)
+    result = search(state, goal, fh, toy(), replace(CFG, other_foot="alternate"))
+    # Touchdowns: left 1, right 1, left 2, right 2, left 3 (the goal).
+    np.testing.assert_array_equal(result.feet, [0, 1, 0, 1, 0])
+    e = np.asarray(EASY)
+    np.testing.assert_allclose(result.targets, [lf + e, r_target + e, lf + 2 * e, r_target + 2 * e, lf + 3 * e], atol=1e-9)
+    assert len(result.commands) == 5 and len(result.other_targets) == 0
+    with pytest.raises(NoPath):
+        search(state, goal, fh, toy(), replace(CFG, other_foot="same_command"))
+
+
+def test_bad_planner_settings_are_refused():
+    state = TouchdownState(toy_state(EASY), STANCE)
+    for bad in (dict(other_foot="both"), dict(max_steps=0), dict(beam=0), dict(threshold=0.0)):
+        with pytest.raises(ValueError):
+            search(state, [1.0, 0.0], Footholds([square(*STANCE, 0.06)]), toy(), replace(CFG, **bad))
 
 
 def bfs_steps(stones: Footholds, model, start, goal, cfg) -> int | None:
@@ -98,7 +132,9 @@ def test_planner_matches_breadth_first_search_on_random_fields(seed):
     fh = Footholds([square(*STANCE, 0.06), square(*goal, 0.06)] + stones)
     state = TouchdownState(toy_state(EASY), STANCE)
     # A goal radius that targets on either parity of the 0.05 m lattice can meet.
-    cfg = PlannerCfg(threshold=0.125, beam=None, goal_radius=0.04, max_steps=8, max_length=None)
+    cfg = PlannerCfg(
+        threshold=0.125, beam=None, goal_radius=0.04, max_steps=8, max_length=None, max_change=None, margin_resolution=None
+    )
     expected = bfs_steps(fh, toy(), STANCE, goal, cfg)
     if expected is None:
         with pytest.raises(NoPath):
@@ -107,3 +143,78 @@ def test_planner_matches_breadth_first_search_on_random_fields(seed):
         result = search(state, goal, fh, toy(), cfg)
         assert len(result.commands) == expected
         assert np.all(fh.margin(result.targets) > result.errors)
+
+
+def test_margins_looked_up_on_a_raster_are_conservative_and_close():
+    from cassie_warp.planning.stones import StoneFieldCfg, field_layout
+
+    fh = field_layout(StoneFieldCfg(density=0.7), seed=3, world=0).footholds()
+    raster = fh.rasterized(0.01)
+    assert fh.rasterized(0.01) is raster
+    rng = np.random.default_rng(0)
+    xy = rng.uniform([-1.0, -1.2], [4.5, 1.2], size=(20000, 2))
+    exact, looked_up = fh.margin(xy), raster.margin(xy)
+    on_raster = np.all((xy > raster.origin) & (xy < raster.origin + 0.01 * (np.array(raster.values.shape) - 1)), -1)
+    assert np.all(looked_up <= exact + 1e-12)
+    assert np.all(exact[on_raster] - looked_up[on_raster] <= 0.01 * np.sqrt(2) + 1e-12)
+    # Far off the raster every point is in the pit.
+    assert np.all(looked_up[~on_raster] < 0) and np.all(exact[~on_raster] < 0)
+
+
+def test_raster_and_exact_margins_plan_alike_on_the_toy():
+    stones = [square(*STANCE, 0.06)] + line(STANCE, 4)
+    goal = STANCE + 4 * np.asarray(EASY)
+    state = TouchdownState(toy_state(EASY), STANCE)
+    exact = search(state, goal, Footholds(stones), toy(), replace(CFG, margin_resolution=None))
+    raster = search(state, goal, Footholds(stones), toy(), replace(CFG, margin_resolution=0.005))
+    assert exact.cells == raster.cells
+
+
+def test_commands_far_from_the_walked_one_are_not_taken():
+    from cassie_warp.planning.planner import first_step_cells
+
+    # The toy walks nothing (observed command 0): its easy step is 0.33 m from it.
+    stones = [square(*STANCE, 0.06)] + line(STANCE, 2)
+    goal = STANCE + 2 * np.asarray(EASY)
+    state = TouchdownState(toy_state(EASY), STANCE)
+    with pytest.raises(NoPath):
+        search(state, goal, Footholds(stones), toy(), replace(CFG, max_change=0.3))
+    assert len(search(state, goal, Footholds(stones), toy(), replace(CFG, max_change=0.35)).commands) == 2
+    _, land, reach, _ = first_step_cells(state, Footholds(stones), toy(), replace(CFG, max_change=0.25))
+    assert reach.any() and np.all(np.linalg.norm(land[reach] - STANCE, axis=1) <= 0.25 + 1e-9)
+
+
+def test_a_safety_allowance_refuses_steps_whose_error_nearly_fills_the_margin():
+    # Centre landings have error 0 and margin 0.06 m: allowed under 0.05 m of safety, not 0.07 m.
+    stones = [square(*STANCE, 0.06)] + line(STANCE, 2)
+    goal = STANCE + 2 * np.asarray(EASY)
+    state = TouchdownState(toy_state(EASY), STANCE)
+    exact = replace(CFG, margin_resolution=None)
+    assert len(search(state, goal, Footholds(stones), toy(), replace(exact, safety=0.05)).commands) == 2
+    with pytest.raises(NoPath):
+        search(state, goal, Footholds(stones), toy(), replace(exact, safety=0.07))
+
+
+def test_alternate_steps_keep_each_foot_on_its_own_side():
+    from cassie_warp.planning.planner import first_step_cells
+
+    lf, rf = np.array([0.0, 0.1]), np.array([0.0, -0.1])
+    fh = Footholds([[1.0, 0.0, 2.0, 2.0]])
+    cfg = replace(CFG, threshold=1.0, other_foot="alternate", min_width=0.1)
+    # The left foot steps no closer than 0.1 m to the right foot's side, the right foot likewise.
+    _, land, reach, _ = first_step_cells(TouchdownState(toy_state(EASY), lf, other_xy=rf), fh, toy(), cfg)
+    assert reach.any() and np.all(land[reach, 1] >= 0.0 - 1e-9)
+    _, land, reach, _ = first_step_cells(TouchdownState(toy_state(EASY), rf, other_xy=lf), fh, toy(), cfg)
+    assert reach.any() and np.all(land[reach, 1] <= 0.0 + 1e-9)
+    _, land, reach, _ = first_step_cells(
+        TouchdownState(toy_state(EASY), lf, other_xy=rf), fh, toy(), replace(cfg, min_width=None)
+    )
+    assert np.any(land[reach, 1] < -0.05)
+    # Along a plan the sides alternate with the feet.
+    state = TouchdownState(toy_state(EASY), lf, other_xy=rf)
+    result = search(state, [1.4, 0.0], fh, LinearToyModel(GridSpec()), replace(cfg, threshold=0.125, goal_radius=0.2))
+    prev = {0: lf, 1: rf}
+    for target, foot in zip(result.targets, result.feet):
+        other = prev[1 - foot]
+        assert (1 if foot == 0 else -1) * (target[1] - other[1]) >= 0.1 - 1e-9
+        prev[foot] = target

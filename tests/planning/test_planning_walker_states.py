@@ -36,6 +36,53 @@ def test_the_same_foot_and_the_nearest_command_are_picked():
     # The lookup hands back copies: a caller writing into them leaves the table as it was.
     out[:] = 7
     assert model.obs[1, 0] == 1
+    # The other foot's next touchdown: the walker of the opposite foot nearest the same command.
+    other = model.predict(np.stack([left, right, left]), [cell, cell, int(GRID.xy_to_cell([0.3, 0.0]))], same_foot=False)
+    np.testing.assert_array_equal(other[:, 0], [2, 1, 2])
+
+
+def test_a_walker_states_file_holds_the_collections_states(tmp_path):
+    from cassie_warp.planning.models import save_walker_states
+
+    data = load_data(ASSETS / "sample_shard.npz")
+    assert save_walker_states(data, tmp_path / "w.npz") == len(data)
+    from_file = WalkerStates.load(tmp_path / "w.npz", GRID)
+    np.testing.assert_array_equal(from_file.obs, WalkerStates.load(ASSETS / "sample_shard.npz", GRID).obs)
+    # A tenth of the shard's bytes or less: no branch labels.
+    assert (tmp_path / "w.npz").stat().st_size * 10 < (ASSETS / "sample_shard.npz").stat().st_size
+    with pytest.raises(FileNotFoundError, match="no walker states"):
+        WalkerStates.load(tmp_path / "none.npz", GRID)
+    np.savez(tmp_path / "bad.npz", x=np.zeros(3))
+    with pytest.raises(ValueError, match="no touchdown observations"):
+        WalkerStates.load(tmp_path / "bad.npz", GRID)
+
+
+class CountingErrors:
+    """A stand-in error map: the state's first entry is every cell's error; counts rows asked."""
+
+    def __init__(self):
+        self.grid, self.rows = GRID, 0
+        self.net = type("Net", (), {"in_dim": 42})()
+
+    def predict(self, states):
+        self.rows += len(states)
+        return np.repeat(states[:, :1], GRID.num_cells, axis=1).reshape(len(states), GRID.nx, GRID.ny)
+
+
+def test_error_maps_of_repeated_states_are_computed_once():
+    maps = CountingErrors()
+    model = LearnedStepModel(maps, memo_size=4)
+    a, b = walker(True, 0.3, 0.0, 1), walker(False, 0.3, 0.0, 2)
+    out = model.errors(np.stack([a, b, a]))
+    np.testing.assert_array_equal(out[:, 0], [1, 2, 1])
+    assert maps.rows == 2
+    model.errors(np.stack([b, a]))
+    assert maps.rows == 2
+    out[:] = 9  # callers get copies
+    np.testing.assert_array_equal(model.errors(a[None])[0], 1)
+    # Past its size the memo starts over rather than growing.
+    model.errors(np.stack([walker(True, 0.1, 0.0, k) for k in range(3, 7)]))
+    assert len(model._memo) <= 4 and maps.rows == 6
 
 
 def test_walkers_of_one_foot_only_are_refused():
@@ -73,4 +120,14 @@ def test_missing_walker_states_are_refused_before_anything_is_built(tmp_path):
     (tmp_path / "em.pt").write_bytes(b"")
     cfg = plan_task.PlanOnceCfg(data=tmp_path, error_model=tmp_path / "em.pt", walker_states=tmp_path / "none")
     with pytest.raises(SystemExit, match="TD2TD walker states not found"):
+        plan_task.check(cfg)
+    cfg.state_model = tmp_path / "sm.pt"
+    with pytest.raises(SystemExit, match="not both"):
+        plan_task.check(cfg)
+    # The learned state model cannot give the other foot's state, which alternate plans chain.
+    cfg.walker_states = None
+    with pytest.raises(SystemExit, match="same foot's next touchdown only"):
+        plan_task.check(cfg)
+    cfg.planner.other_foot = "both"
+    with pytest.raises(SystemExit, match="other_foot must be one of"):
         plan_task.check(cfg)
