@@ -78,6 +78,15 @@ class PlannerCfg:
     safety: float = 0.0
     """A step is allowed only when its predicted error plus this is under its stone's margin [m]:
     room for the map's own error."""
+    slack_weight: float = 0.0
+    """Weight of each step's slack (its stone's margin less its predicted error), subtracted from
+    the summed predicted error that ranks plans of equal length: > 0 prefers landings nearer the
+    stones' centres."""
+    progress_weight: float = 0.0
+    """Cost per metre of each step's distance to the goal, added to the cost that ranks plans of
+    equal length: > 0 prefers plans that get closer early. Execution walks only a plan's first
+    step and plans again, so without it a plan whose first steps dawdle (their errors are small)
+    may win every time and the robot never leaves."""
     max_change: float | None = 0.3
     """Largest change [m] from one command to the next, as heading-frame offsets; the first is
     measured against the command the state walks (its observation's). Larger jumps leave the
@@ -97,8 +106,8 @@ class PlannerCfg:
             raise ValueError("max_steps must be >= 1, threshold and resolution positive, goal_radius >= 0")
         if self.beam is not None and self.beam < 1:
             raise ValueError(f"beam must be >= 1 or None, got {self.beam}")
-        if self.safety < 0:
-            raise ValueError(f"safety must be non-negative, got {self.safety}")
+        if self.safety < 0 or self.slack_weight < 0 or self.progress_weight < 0:
+            raise ValueError("safety, slack_weight and progress_weight must be non-negative")
         if self.max_change is not None and self.max_change <= 0:
             raise ValueError(f"max_change must be positive or None, got {self.max_change}")
         if self.min_width is not None and self.min_width < 0:
@@ -209,8 +218,10 @@ def search(
         if len(parent) == 0:
             break
         e = err[parent, cell]
-        child_cost = cost[parent] + e
         moved = land[parent, cell]
+        child_cost = cost[parent] + e
+        if cfg.slack_weight > 0:
+            child_cost -= cfg.slack_weight * (margins.margin(moved) - e)
         if rule == "alternate":
             child_feet = np.concatenate([feet[parent, 2:], moved], -1)
         elif rule == "same_command":
@@ -218,6 +229,7 @@ def search(
         else:
             child_feet = np.concatenate([moved, moved], -1)
         dist = np.linalg.norm(moved - goal, axis=-1)
+        child_cost += cfg.progress_weight * dist
         hit = np.flatnonzero(dist <= cfg.goal_radius)
         if len(hit):
             best = hit[np.argmin(child_cost[hit])]

@@ -218,3 +218,45 @@ def test_alternate_steps_keep_each_foot_on_its_own_side():
         other = prev[1 - foot]
         assert (1 if foot == 0 else -1) * (target[1] - other[1]) >= 0.1 - 1e-9
         prev[foot] = target
+
+
+class ConcaveModel:
+    """Errors growing as the square root of the step, so that of two plans with the same total a
+    short and a long step cost less than two equal steps; after a step over 0.5 m every error is
+    0.01 m larger (state entry 2), so the short step first is the cheaper order."""
+
+    grid = GridSpec()
+
+    def errors(self, states):
+        s = np.asarray(states, dtype=np.float64).reshape(-1, 42)
+        return 0.1 * np.sqrt(np.linalg.norm(self.grid.cell_xy(), axis=1))[None] + s[:, 2:3]
+
+    def next_states(self, states, cells):
+        s = np.array(states, dtype=np.float32).reshape(-1, 42)
+        s[:, 2] = 0.01 * (np.linalg.norm(self.grid.cell_xy()[np.asarray(cells)], axis=1) > 0.5)
+        return s
+
+    other_foot_states = next_states
+
+
+def test_progress_weight_prefers_plans_that_get_closer_early():
+    # The goal is two steps away; a short and a long step cost the least, in either order.
+    field = Footholds([[0.6, 0.0, 1.0, 1.0]])
+    state = TouchdownState(toy_state(EASY), np.zeros(2))
+    cfg = replace(CFG, threshold=0.125, goal_radius=0.06, max_steps=2, margin_resolution=None)
+    by_error = search(state, [1.2, 0.0], field, ConcaveModel(), cfg)
+    assert len(by_error.commands) == 2 and by_error.targets[0, 0] < 0.4
+    early = search(state, [1.2, 0.0], field, ConcaveModel(), replace(cfg, progress_weight=0.05))
+    assert len(early.commands) == 2 and early.targets[0, 0] > 0.8
+
+
+def test_slack_weight_prefers_landings_near_a_stones_centre():
+    # One step to a goal platform 0.5 m ahead: any landing within 0.2 m of its centre ends the plan.
+    # By error alone the shortest step wins; weighing slack, one nearer the platform's centre.
+    goal = np.array([0.5, 0.0])
+    field = Footholds([[0.0, 0.0, 0.1, 0.1], [0.55, 0.0, 0.15, 0.3]])
+    state = TouchdownState(toy_state(EASY), np.zeros(2))
+    cfg = replace(CFG, threshold=0.125, goal_radius=0.2, max_steps=1, margin_resolution=None)
+    by_error = search(state, goal, field, ConcaveModel(), cfg)
+    by_slack = search(state, goal, field, ConcaveModel(), replace(cfg, slack_weight=1.0))
+    assert field.margin(by_slack.targets)[0] > field.margin(by_error.targets)[0] + 0.05
