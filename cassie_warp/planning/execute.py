@@ -211,11 +211,12 @@ def cross(
     count = np.zeros(n, dtype=np.int64)
     log: list[list] = [[] for _ in range(n)]
     obs = env.get_observations()["policy"]
+    # The targets the next touchdowns aim at: a touchdown step replaces them (and the controller
+    # may again), so the host copy is refreshed after each such step rather than before every one.
+    aimed = b.target.numpy().copy()
     for t in range(max_steps):
         if status is not None and status.due():
             status(f"step {t} of at most {max_steps}: {outcome_text(outcome)}")
-        # The targets this step's touchdowns aim at: the step replaces them with the next ones.
-        aimed = b.target.numpy().copy()
         obs, _, dones, _ = env.step(policy.act(obs))
         obs = obs["policy"]
         policy.reset_done(dones)
@@ -248,6 +249,8 @@ def cross(
                 with wp.ScopedDevice(env.wp_device):
                     issue_commands(env, np.array(w_), np.array(f_), np.array(c_))
                 obs = env.get_observations()["policy"]
+        if td.any():
+            aimed = b.target.numpy().copy()
         if not (outcome == RUNNING).any():
             break
     outcome[outcome == RUNNING] = TIMED_OUT

@@ -207,7 +207,9 @@ def search(
         expanded += len(states)
         land = feet[:, None, :2] + offsets[None]
         ok = allowed[None] & (err < cfg.threshold) & close_to_walked(states, g, cfg.max_change)
-        ok[ok] = err[ok] + cfg.safety < margins.margin(land[ok])
+        margin = np.full(ok.shape, -np.inf)
+        margin[ok] = margins.margin(land[ok])
+        ok &= err + cfg.safety < margin
         if rule == "same_command":
             other = feet[:, None, 2:] + offsets[None]
             ok[ok] = err[ok] + cfg.safety < margins.margin(other[ok])
@@ -221,7 +223,7 @@ def search(
         moved = land[parent, cell]
         child_cost = cost[parent] + e
         if cfg.slack_weight > 0:
-            child_cost -= cfg.slack_weight * (margins.margin(moved) - e)
+            child_cost -= cfg.slack_weight * (margin[parent, cell] - e)
         if rule == "alternate":
             child_feet = np.concatenate([feet[parent, 2:], moved], -1)
         elif rule == "same_command":
