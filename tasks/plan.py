@@ -4,6 +4,7 @@
         --walker-states runs/td2td/data
     python tasks/plan.py evaluate --policy assets/policies/base.pt --out docs/planning
     python tasks/plan.py train-state --data runs/td2td/data --out runs/td2td/state_model
+    python tasks/plan.py merge --runs runs/planning/gap_0.05 runs/planning/gap_0.1 --out docs/planning
 
 See docs/planning.md.
 """
@@ -22,6 +23,7 @@ if str(REPO) not in sys.path:
 
 from cassie_warp import cli, jsonio  # noqa: E402
 from cassie_warp.planning.evaluate import PlanEvalCfg
+from cassie_warp.planning.merge import PlanMergeCfg
 from cassie_warp.planning.once import PlanOnceCfg
 from cassie_warp.td2td.state_model import StateTrainCfg
 
@@ -34,6 +36,10 @@ Command = (
         PlanEvalCfg,
         tyro.conf.subcommand("evaluate", description="Crossing success vs baselines, reachability IoU, figures."),
     ]
+    | Annotated[
+        PlanMergeCfg,
+        tyro.conf.subcommand("merge", description="Join evaluation runs of one experiment (split with --gaps)."),
+    ]
 )
 
 
@@ -44,6 +50,8 @@ def check(cmd) -> None:
     elif isinstance(cmd, PlanEvalCfg):
         cmd.policy = cli.policy_file(cmd.policy)
         files = {"policy": cmd.policy, "TD2TD error model": cmd.error_model}
+        if cmd.torch_threads < 0:
+            cli.fail(f"--torch-threads must be 0 or more, got {cmd.torch_threads}")
     else:
         files = {"TD2TD data": cmd.data}
     if isinstance(cmd, (PlanOnceCfg, PlanEvalCfg)):
@@ -71,6 +79,13 @@ def main(cmd) -> object:
     import warp as wp
 
     wp.config.log_level = wp.LOG_WARNING
+    if isinstance(cmd, PlanMergeCfg):
+        from cassie_warp.planning.merge import merge_evaluations
+
+        metrics = merge_evaluations(cmd)
+        result = {k: metrics[k] for k in ("moderate", "reachability_iou", "complete")}
+        print(jsonio.dumps(result, indent=2))
+        return result
     check(cmd)
     if isinstance(cmd, StateTrainCfg):
         from cassie_warp.td2td.state_model import train_state_model

@@ -4,7 +4,7 @@ Each command runs its script as ``__main__`` up to the point where the script's 
 or argparse) has read the options, and stops there: the options' names, values and types are
 checked by the code that would read them, and nothing is simulated. Commands are taken from
 fenced and indented code blocks (with ``\\`` continuations) and from inline code; a shell chain
-(``&&``, ``;``) contributes its python part. Placeholders such as ``<policy>`` or ``$POLICY`` stay as
+(``&&``, ``;``, a trailing ``&``) contributes its python part. Placeholders such as ``<policy>`` or ``$POLICY`` stay as
 they are: they stand where a path goes, and a path is not opened while parsing.
 """
 
@@ -29,6 +29,7 @@ COMMAND = re.compile(r"python3? (?:tasks|tools)/\w+\.py")
 # longer in the docs fails the test, so that this list stays true.
 SKIPPED = {
     "python tasks/td2td.py collect|train|evaluate": "names three subcommands at once, as prose",
+    "python tasks/plan.py once|evaluate|merge": "names three subcommands at once, as prose",
     # docs/RESULTS.md is kept by another owner; this line is a template, not a command.
     "python tasks/train.py --num-envs N --max-iterations 4 --ppo.save-interval 100 --run-dir /tmp/tpN":
         "RESULTS.md: N stands for each of the world counts the comment lists",
@@ -50,7 +51,7 @@ def doc_commands(path: Path) -> list[tuple[int, str]]:
         if pending:
             line, number, pending = pending + line.strip(), start, ""
         for piece in [line] if code else re.findall(r"`([^`]+)`", line):
-            for part in re.split(r"&&|;", piece):
+            for part in re.split(r"&&|;|&", piece):
                 match = COMMAND.search(part)
                 if match:
                     found.append((number, part[match.start() :].split(" #")[0].strip()))

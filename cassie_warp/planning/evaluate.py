@@ -3,6 +3,8 @@ chained model's 2/3-step reachable sets against simulation.
 
 Writes ``metrics.json``, ``table.md`` (the table docs/planning.md shows), ``success_vs_gap.png``
 and ``field_example.png`` (a moderate field with the planner's first plan and its touchdowns).
+``metrics.json`` and ``table.md`` are rewritten after every crossing run (``"complete": false``
+until the end), so a run stopped part-way keeps the conditions it finished.
 """
 
 from __future__ import annotations
@@ -63,9 +65,19 @@ class PlanEvalCfg:
     reach_switch_touchdown: int = 5
     """The walkers' touchdown at which the IoU's sequences start (the collection's)."""
     seed: int = 0
-    """Seed of the fields (world w of condition c: seed + c, world w) and of the IoU run."""
+    """Seed of the fields (see condition_seed) and of the IoU run."""
+    torch_threads: int = 1
+    """Host threads of the searches' model evaluations (0: torch's default). Their batches are
+    small, so more threads gain nothing, and several evaluations run side by side (one per gap)
+    would oversubscribe the host's cores."""
     quiet: bool = False
     """No progress lines (by default one on stderr every few seconds and after each crossing run)."""
+
+
+def condition_seed(seed: int, density: float, gap: float) -> int:
+    """The field seed of one (density, gap): it depends on the values, not on their place in the
+    lists, so an evaluation split over several runs (one gap each) walks the same fields."""
+    return int(seed) + 1000 * round(1000 * gap) + round(100 * density)
 
 
 def controller(name: str, model, cfg: PlanEvalCfg, stones: StoneFieldCfg):
@@ -85,6 +97,10 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
     from cassie_warp.planning.plots import field_figure, success_figure
     from cassie_warp.policy import load_policy
 
+    import torch
+
+    if cfg.torch_threads > 0:
+        torch.set_num_threads(cfg.torch_threads)
     t0 = time.time()
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -96,12 +112,26 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
     if model.state_model is None:
         cfg.planner.max_steps = 1
     rows, example = [], None
+
+    def write(reach=None, complete=False) -> dict:
+        metrics = {
+            "rows": rows,
+            "moderate": _moderate(rows, cfg.moderate),
+            "reachability_iou": reach,
+            "complete": complete,
+            "seconds": round(time.time() - t0, 1),
+            "config": json.loads(json.dumps(asdict(cfg), default=str)),
+        }
+        jsonio.write(out / "metrics.json", metrics)
+        (out / "table.md").write_text(table(rows, cfg.controllers, reach))
+        return metrics
+
     for gi, gap in enumerate(cfg.gaps):
         stones = replace(cfg.stones, gap=gap)
         n = len(cfg.densities) * cfg.fields
         fields = [
-            field_layout(replace(stones, density=d), cfg.seed + gi * len(cfg.densities) + di, w)
-            for di, d in enumerate(cfg.densities)
+            field_layout(replace(stones, density=d), condition_seed(cfg.seed, d, gap), w)
+            for d in cfg.densities
             for w in range(cfg.fields)
         ]
         env, max_steps = make_stone_env(stones, n, cfg.crossing, out / "models", seed=cfg.seed)
@@ -123,6 +153,7 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
                 if name == "planner" and (d, gap) == tuple(cfg.moderate) and example is None:
                     w = int(worlds[0])
                     example = (fields[w], result.touchdowns[w], ctl.plans.get(w, []))
+            write()
     if example is None and "planner" in cfg.controllers:
         print("the moderate condition is not among the densities and gaps: no field figure")
     figs = {"success_vs_gap.png": success_figure(rows, cfg.densities, cfg.controllers)}
@@ -145,16 +176,7 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
             device=cfg.crossing.device,
         )
         reach = reach_iou(model, reach_cfg, StatusLine("planning: reachability IoU", cfg.quiet))
-    metrics = {
-        "rows": rows,
-        "moderate": _moderate(rows, cfg.moderate),
-        "reachability_iou": reach,
-        "seconds": round(time.time() - t0, 1),
-        "config": json.loads(json.dumps(asdict(cfg), default=str)),
-    }
-    jsonio.write(out / "metrics.json", metrics)
-    (out / "table.md").write_text(table(rows, cfg.controllers, reach))
-    return metrics
+    return write(reach, complete=True)
 
 
 def _moderate(rows, moderate) -> dict:
@@ -163,7 +185,9 @@ def _moderate(rows, moderate) -> dict:
 
 def table(rows: list[dict], controllers, reach: dict | None) -> str:
     """Markdown: success per (density, gap) for each controller, then the reachability IoU."""
-    lines = ["| density | gap [m] | " + " | ".join(controllers) + " |", "|---|---|" + "---|" * len(controllers)]
+    lines = []
+    if rows:
+        lines = ["| density | gap [m] | " + " | ".join(controllers) + " |", "|---|---|" + "---|" * len(controllers)]
     conds = sorted({(r["density"], r["gap"]) for r in rows})
     for d, g in conds:
         cells = []
@@ -172,7 +196,8 @@ def table(rows: list[dict], controllers, reach: dict | None) -> str:
             cells.append("–" if r is None else f"{100 * r['success']:.0f} %")
         lines.append(f"| {d:g} | {g:g} | " + " | ".join(cells) + " |")
     if reach:
-        lines += ["", "| steps | sequence IoU | target-set IoU | reachable (sim) | reachable (model) |", "|---|---|---|---|---|"]
+        lines += [""] if lines else []
+        lines += ["| steps | sequence IoU | target-set IoU | reachable (sim) | reachable (model) |", "|---|---|---|---|---|"]
         for k, v in reach.items():
             lines.append(
                 f"| {k.split('_')[0]} | {v['sequence_iou']:.2f} | {v['target_set_iou']:.2f} | "

@@ -92,6 +92,7 @@ def test_planning_pipeline(tiny_checkpoint, tmp_path, capsys):
         assert f"planning: gap 0.1 m (1 of 1), {controller}: done: " in err, err
     assert "planning: reachability IoU: simulating 4 sequences of 3 steps from each of 1 states" in err, err
     metrics = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    assert metrics["complete"] is True
     assert {r["controller"] for r in metrics["rows"]} == {"planner", "straight", "greedy"}
     assert all(r["fields"] == 2 for r in metrics["rows"])
     assert set(metrics["reachability_iou"]) == {"1_step", "2_step", "3_step"}

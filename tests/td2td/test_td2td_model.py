@@ -98,6 +98,16 @@ def test_shards_manifest_and_adoption(tmp_path):
 
     data = load_data(tmp_path)
     assert len(data) == 9 and data.grid == g and list(data["state_id"]) == list(range(9))
+
+    # Elsewhere, the manifest alone with empty stand-ins for its listed shards: those count as
+    # finished (the collection goes on after them) and an unlisted empty file does not.
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    (other / "manifest.json").write_text((tmp_path / "manifest.json").read_text())
+    for k in (0, 1, 2, 3):
+        (other / shard_name(k)).touch()
+    m = Manifest.open(other, config, {})
+    assert [m.is_done(k) for k in range(4)] == [True, True, True, False]
     arrays, meta_back = read_shard(tmp_path / shard_name(1))
     assert meta_back == meta and arrays["error"].shape == (3, 6, 4)
 

@@ -1,0 +1,88 @@
+"""The planning evaluation's bookkeeping: field seeds per condition and the markdown table."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import pytest
+from helpers import load_script
+
+from cassie_warp.planning.evaluate import PlanEvalCfg, condition_seed, table
+from cassie_warp.planning.stones import StoneFieldCfg, field_layout
+
+REACH = {"1_step": {"sequence_iou": 0.5, "target_set_iou": 0.4, "reachable_measured": 0.25, "reachable_predicted": 0.5}}
+
+
+def test_condition_seeds_are_distinct_and_independent_of_order():
+    densities, gaps = (0.6, 0.8, 1.0), (0.05, 0.1, 0.15, 0.2)
+    seeds = {(d, g): condition_seed(0, d, g) for d, g in itertools.product(densities, gaps)}
+    assert len(set(seeds.values())) == len(seeds)
+    # A run over one gap draws the same fields as the run over all of them.
+    cfg = StoneFieldCfg(density=0.6, gap=0.15)
+    alone = field_layout(cfg, condition_seed(0, 0.6, 0.15), 3)
+    together = field_layout(cfg, seeds[(0.6, 0.15)], 3)
+    assert (alone.present == together.present).all()
+    assert condition_seed(1, 0.6, 0.15) != seeds[(0.6, 0.15)]
+
+
+def test_table_lists_finished_conditions_and_skips_an_empty_crossing_table():
+    rows = [
+        {"controller": "planner", "density": 0.8, "gap": 0.1, "success": 0.25},
+        {"controller": "straight", "density": 0.8, "gap": 0.1, "success": 0.0},
+    ]
+    text = table(rows, ("planner", "straight", "greedy"), None)
+    assert "| 0.8 | 0.1 | 25 % | 0 % | – |" in text
+    only_reach = table([], (), REACH)
+    assert only_reach.startswith("| steps | sequence IoU")
+    assert "| 1 | 0.50 | 0.40 | 25 % | 50 % |" in only_reach
+
+
+def test_negative_torch_threads_are_refused_before_anything_is_built(tiny_checkpoint):
+    plan_task = load_script("plan_task", Path(__file__).resolve().parents[2] / "tasks" / "plan.py")
+    with pytest.raises(SystemExit, match="--torch-threads must be 0 or more"):
+        plan_task.check(PlanEvalCfg(policy=tiny_checkpoint, torch_threads=-1))
+
+
+def _run(folder: Path, gaps, controllers=("planner", "straight"), reach=None, **config) -> Path:
+    from cassie_warp import jsonio
+
+    cfg = {"policy": "p.pt", "error_model": "em.pt", "state_model": None, "walker_states": "w.npz", "planner": {"beam": 64},
+           "seed": 0, "moderate": [0.8, 0.1], "fields": 4, "straight_length": None, "crossing": {"device": "cuda:0"},
+           "stones": {"gap": gaps[0] if gaps else 0.1, "density": 0.7, "rows": 6}, **config}  # fmt: skip
+    rows = [
+        {"controller": c, "density": 0.8, "gap": g, "fields": 4, "success": 0.25 * (i + 1)}
+        for g in gaps
+        for i, c in enumerate(controllers)
+    ]
+    jsonio.write(folder / "metrics.json", {"rows": rows, "reachability_iou": reach, "seconds": 10.0, "config": cfg})
+    return folder
+
+
+def test_merge_joins_runs_split_by_gap_and_a_reachability_run(tmp_path):
+    from cassie_warp.planning.merge import PlanMergeCfg, merge_evaluations
+
+    a = _run(tmp_path / "a", [0.1], crossing={"device": "cuda:0"})
+    b = _run(tmp_path / "b", [0.05, 0.15], crossing={"device": "cpu"})  # the device does not change the numbers
+    r = _run(tmp_path / "r", [], controllers=(), reach=REACH, fields=1)  # fields only matter to crossings
+    metrics = merge_evaluations(PlanMergeCfg(runs=(a, b, r), out=tmp_path / "out"))
+    assert [row["gap"] for row in metrics["rows"] if row["controller"] == "planner"] == [0.05, 0.1, 0.15]
+    assert metrics["moderate"] == {"planner": 0.25, "straight": 0.5}
+    assert metrics["reachability_iou"] == REACH and metrics["seconds"] == 30.0 and metrics["complete"] is True
+    text = (tmp_path / "out" / "table.md").read_text()
+    assert "| 0.8 | 0.15 | 25 % | 50 % |" in text and "| 1 | 0.50 |" in text
+    assert (tmp_path / "out" / "success_vs_gap.png").is_file()
+
+
+def test_merge_refuses_other_settings_and_repeated_conditions(tmp_path):
+    from cassie_warp.planning.merge import PlanMergeCfg, merge_evaluations
+
+    a = _run(tmp_path / "a", [0.1])
+    with pytest.raises(SystemExit, match=r"differs in \['policy'\]"):
+        merge_evaluations(PlanMergeCfg(runs=(a, _run(tmp_path / "b", [0.05], policy="other.pt")), out=tmp_path / "o"))
+    with pytest.raises(SystemExit, match=r"differs in \['fields'\]"):
+        merge_evaluations(PlanMergeCfg(runs=(a, _run(tmp_path / "c", [0.05], fields=8)), out=tmp_path / "o"))
+    with pytest.raises(SystemExit, match=r"\('planner', 0.8, 0.1\) is in both"):
+        merge_evaluations(PlanMergeCfg(runs=(a, _run(tmp_path / "d", [0.1, 0.2])), out=tmp_path / "o"))
+    with pytest.raises(SystemExit, match="no metrics.json"):
+        merge_evaluations(PlanMergeCfg(runs=(a, tmp_path / "missing"), out=tmp_path / "o"))
