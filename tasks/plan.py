@@ -4,6 +4,7 @@
         --walker-states runs/td2td/data
     python tasks/plan.py evaluate --policy assets/policies/base.pt --out docs/planning
     python tasks/plan.py train-state --data runs/td2td/data --out runs/td2td/state_model
+    python tasks/plan.py train-miss --data runs/td2td/data --out runs/td2td/miss_model.npz
     python tasks/plan.py merge --runs runs/planning/gap_0.05 runs/planning/gap_0.1 --out docs/planning
 
 See docs/planning.md.
@@ -25,11 +26,15 @@ from cassie_warp import cli, jsonio  # noqa: E402
 from cassie_warp.planning.evaluate import PlanEvalCfg
 from cassie_warp.planning.merge import PlanMergeCfg
 from cassie_warp.planning.once import PlanOnceCfg
+from cassie_warp.td2td.miss_model import MissTrainCfg
 from cassie_warp.td2td.state_model import StateTrainCfg
 
 Command = (
     Annotated[
         StateTrainCfg, tyro.conf.subcommand("train-state", description="Train the next-touchdown state model.")
+    ]
+    | Annotated[
+        MissTrainCfg, tyro.conf.subcommand("train-miss", description="Fit the landing-offset (miss) model.")
     ]
     | Annotated[PlanOnceCfg, tyro.conf.subcommand("once", description="Plan once from a recorded state; draw it.")]
     | Annotated[
@@ -54,6 +59,8 @@ def check(cmd) -> None:
             cli.fail(f"--torch-threads must be 0 or more, got {cmd.torch_threads}")
     else:
         files = {"TD2TD data": cmd.data}
+        if isinstance(cmd, MissTrainCfg) and (cmd.ridge < 0 or cmd.min_landings < 1):
+            cli.fail(f"--ridge must be >= 0 and --min-landings >= 1, got {cmd.ridge}, {cmd.min_landings}")
     if isinstance(cmd, (PlanOnceCfg, PlanEvalCfg)):
         try:
             cmd.planner.validate()
@@ -66,8 +73,11 @@ def check(cmd) -> None:
                 "the state model predicts the same foot's next touchdown only: with --state-model, "
                 "pass --planner.other-foot same_command (or ignore), or plan with --walker-states"
             )
+        if cmd.planner.aim_off and cmd.miss_model is None:
+            cli.fail("--planner.aim-off needs --miss-model (tasks/plan.py train-miss makes it)")
         files["TD2TD walker states"] = cmd.walker_states
         files["TD2TD state model"] = cmd.state_model
+        files["TD2TD miss model"] = cmd.miss_model
     for what, path in files.items():
         if path is not None and not Path(path).exists():
             cli.fail(f"{what} not found: {path} (tasks/td2td.py and tasks/plan.py train-state make them; docs/planning.md)")
@@ -87,7 +97,11 @@ def main(cmd) -> object:
         print(jsonio.dumps(result, indent=2))
         return result
     check(cmd)
-    if isinstance(cmd, StateTrainCfg):
+    if isinstance(cmd, MissTrainCfg):
+        from cassie_warp.td2td.miss_model import train_miss_model
+
+        result = train_miss_model(cmd)
+    elif isinstance(cmd, StateTrainCfg):
         from cassie_warp.td2td.state_model import train_state_model
 
         result = {"checkpoint": str(train_state_model(cmd))}

@@ -38,6 +38,8 @@ class PlanEvalCfg:
     give each step's next state: the recorded walker of the foot that moves next whose command is
     nearest the step's (planning.models.WalkerStates). Default: the committed file, written by
     `tasks/td2td.py package`. None: the state model, or with neither one-step plans."""
+    miss_model: Path | None = None
+    """The TD2TD miss model (`tasks/plan.py train-miss`) that --planner.aim-off needs."""
     out: Path = Path("runs/planning/eval")
     """Where metrics.json, table.md and the figures go."""
     densities: tuple[float, ...] = (0.6, 0.8, 1.0)
@@ -108,6 +110,7 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
         str(cfg.error_model),
         None if cfg.state_model is None else str(cfg.state_model),
         walker_states=None if cfg.walker_states is None else str(cfg.walker_states),
+        miss_model=None if cfg.miss_model is None else str(cfg.miss_model),
     )
     if model.state_model is None:
         cfg.planner.max_steps = 1

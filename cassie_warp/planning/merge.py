@@ -16,7 +16,7 @@ from pathlib import Path
 from cassie_warp.planning.evaluate import CONTROLLERS, _moderate, table
 
 # Settings a run's numbers depend on (its gaps, densities, controllers and output do not).
-_SHARED = ("policy", "error_model", "state_model", "walker_states", "planner", "seed", "moderate")
+_SHARED = ("policy", "error_model", "state_model", "walker_states", "miss_model", "planner", "seed", "moderate")
 _CROSSING = ("fields", "straight_length", "crossing")
 _FIELD_FREE = ("gap", "density")  # of `stones`, which each condition sets
 

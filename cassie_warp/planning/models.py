@@ -17,6 +17,7 @@ import numpy as np
 
 from cassie_warp.kernels.observations import POLICY_OBS_LAYOUT
 from cassie_warp.td2td.grid import GridSpec, polar_to_cartesian
+from cassie_warp.td2td.miss_model import MissModel
 from cassie_warp.td2td.model import TD2TDModel
 from cassie_warp.td2td.state_model import StateModel
 
@@ -36,7 +37,8 @@ class StepModel(Protocol):
 
 
 class LearnedStepModel:
-    """The TD2TD error map and, for more than one step, the TD2TD state model.
+    """The TD2TD error map and, for more than one step, the TD2TD state model; optionally the
+    miss model, for plans that aim each step off by its predicted miss.
 
     Error maps are remembered per state (up to ``memo_size`` of them): chained walker states
     repeat from search to search, so each one's map is computed once."""
@@ -46,25 +48,35 @@ class LearnedStepModel:
         error_model: TD2TDModel,
         state_model: StateModel | WalkerStates | None = None,
         memo_size: int = 16384,
+        miss_model: MissModel | None = None,
     ):
-        if state_model is not None and state_model.grid != error_model.grid:
-            raise ValueError("the error map and the state model use different command grids")
+        for name, other in (("state model", state_model), ("miss model", miss_model)):
+            if other is not None and other.grid != error_model.grid:
+                raise ValueError(f"the error map and the {name} use different command grids")
         self.error_model, self.state_model, self.grid = error_model, state_model, error_model.grid
+        self.miss_model = miss_model
         self.memo_size = memo_size
         self._memo: dict[bytes, np.ndarray] = {}
 
     @classmethod
     def load(
-        cls, error_model: str, state_model: str | None = None, device: str = "cpu", walker_states: str | None = None
+        cls,
+        error_model: str,
+        state_model: str | None = None,
+        device: str = "cpu",
+        walker_states: str | None = None,
+        miss_model: str | None = None,
     ) -> LearnedStepModel:
         """The error map with one next-state predictor: ``walker_states`` (a walker-states file or
         TD2TD data) or ``state_model``, not both; with neither, one-step plans only."""
         if walker_states is not None and state_model is not None:
             raise ValueError("give walker states or a state model, not both (--walker-states None for the state model)")
         errors = TD2TDModel.load(error_model, device=device)
+        misses = None if miss_model is None else MissModel.load(miss_model)
         if walker_states is not None:
-            return cls(errors, WalkerStates.load(walker_states, errors.grid))
-        return cls(errors, None if state_model is None else StateModel.load(state_model, device=device))
+            return cls(errors, WalkerStates.load(walker_states, errors.grid), miss_model=misses)
+        nxt = None if state_model is None else StateModel.load(state_model, device=device)
+        return cls(errors, nxt, miss_model=misses)
 
     def errors(self, states: np.ndarray) -> np.ndarray:
         states = np.ascontiguousarray(states, dtype=np.float32).reshape(-1, self.error_model.net.in_dim)
@@ -77,6 +89,13 @@ class LearnedStepModel:
             for i, m in zip(todo, maps):
                 self._memo[keys[i]] = m
         return np.stack([self._memo[k] for k in keys])
+
+    def misses(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(B, cells, 2) predicted miss of each cell's target (heading frame) and (cells,) the
+        factor by which aiming it off shrinks a step's error."""
+        if self.miss_model is None:
+            raise ValueError("aiming steps off needs the miss model (--miss-model; tasks/plan.py train-miss)")
+        return self.miss_model.predict(states), self.miss_model.ratio
 
     def next_states(self, states: np.ndarray, cells: np.ndarray) -> np.ndarray:
         if self.state_model is None:

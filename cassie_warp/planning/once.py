@@ -27,6 +27,8 @@ class PlanOnceCfg:
     walker_states: Path | None = Path("assets/td2td/walker_states.npz")
     """Recorded touchdown states the search chains (default: the committed ones; see
     `plan.py evaluate --help`). None: the state model, or with neither one-step plans."""
+    miss_model: Path | None = None
+    """The TD2TD miss model (`tasks/plan.py train-miss`) that --planner.aim-off needs."""
     stones: StoneFieldCfg = field(default_factory=StoneFieldCfg)
     """The field."""
     seed: int = 0
@@ -47,6 +49,7 @@ def plan_once(cfg: PlanOnceCfg) -> dict:
         str(cfg.error_model),
         None if cfg.state_model is None else str(cfg.state_model),
         walker_states=None if cfg.walker_states is None else str(cfg.walker_states),
+        miss_model=None if cfg.miss_model is None else str(cfg.miss_model),
     )
     fld = field_layout(cfg.stones, cfg.seed, 0)
     # The recorded state stands at the start platform's front, its feet a hip width apart, the

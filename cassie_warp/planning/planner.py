@@ -95,6 +95,10 @@ class PlannerCfg:
     min_width: float | None = 0.1
     """Least lateral distance [m] from the other foot's landing to a step's, each foot on its own
     side of the heading (alternate plans): the legs never cross. None: no limit."""
+    aim_off: bool = False
+    """Aim each step off by the miss model's predicted miss: a step lands at its target plus
+    that miss, and its margin test takes the predicted error scaled by the miss model's ratio
+    (what aiming off leaves of it). The model needs a miss model."""
     margin_resolution: float | None = 0.01
     """Margins are looked up on a raster of this spacing [m] (footholds.MarginMap), conservative
     by 0.7 of it; None: computed exactly against every stone, several times slower."""
@@ -142,6 +146,11 @@ def first_step_cells(state: TouchdownState, footholds: Footholds, model: StepMod
     err = model.errors(np.asarray(state.obs)[None])[0]
     offsets = rotate(g.cell_xy(), state.heading)
     land = np.asarray(state.stance_xy, dtype=np.float64) + offsets
+    room = err
+    if cfg.aim_off:
+        miss, ratio = model.misses(np.asarray(state.obs)[None])
+        land = land + rotate(miss[0], state.heading)
+        room = err * ratio
     reach = (err < cfg.threshold) & close_to_walked(np.asarray(state.obs)[None], g, cfg.max_change)[0]
     if cfg.max_length is not None:
         reach &= g.cell_commands()[:, 0] <= cfg.max_length
@@ -150,7 +159,7 @@ def first_step_cells(state: TouchdownState, footholds: Footholds, model: StepMod
         other = np.asarray(other, dtype=np.float64)
         side = _side(np.asarray(state.stance_xy) - other, state.heading)
         reach &= side * _lateral(land - other, state.heading) >= cfg.min_width
-    safe = reach & (err + cfg.safety < footholds.margin(land))
+    safe = reach & (room + cfg.safety < footholds.margin(land))
     if cfg.other_foot == "same_command" and other is not None:
         safe &= err + cfg.safety < footholds.margin(np.asarray(state.other_xy) + offsets)
     return err, land, reach, safe
@@ -206,10 +215,15 @@ def search(
         err = model.errors(states)
         expanded += len(states)
         land = feet[:, None, :2] + offsets[None]
+        room = err
+        if cfg.aim_off:
+            miss, ratio = model.misses(states)
+            land = land + rotate(miss, state.heading)
+            room = err * ratio[None]
         ok = allowed[None] & (err < cfg.threshold) & close_to_walked(states, g, cfg.max_change)
         margin = np.full(ok.shape, -np.inf)
         margin[ok] = margins.margin(land[ok])
-        ok &= err + cfg.safety < margin
+        ok &= room + cfg.safety < margin
         if rule == "same_command":
             other = feet[:, None, 2:] + offsets[None]
             ok[ok] = err[ok] + cfg.safety < margins.margin(other[ok])
@@ -223,7 +237,7 @@ def search(
         moved = land[parent, cell]
         child_cost = cost[parent] + e
         if cfg.slack_weight > 0:
-            child_cost -= cfg.slack_weight * (margin[parent, cell] - e)
+            child_cost -= cfg.slack_weight * (margin[parent, cell] - room[parent, cell])
         if rule == "alternate":
             child_feet = np.concatenate([feet[parent, 2:], moved], -1)
         elif rule == "same_command":

@@ -86,3 +86,18 @@ def test_merge_refuses_other_settings_and_repeated_conditions(tmp_path):
         merge_evaluations(PlanMergeCfg(runs=(a, _run(tmp_path / "d", [0.1, 0.2])), out=tmp_path / "o"))
     with pytest.raises(SystemExit, match="no metrics.json"):
         merge_evaluations(PlanMergeCfg(runs=(a, tmp_path / "missing"), out=tmp_path / "o"))
+
+
+def test_aiming_off_without_a_miss_model_is_refused_before_anything_is_built(tiny_checkpoint, tmp_path):
+    from cassie_warp.td2td.miss_model import MissTrainCfg
+
+    plan_task = load_script("plan_task", Path(__file__).resolve().parents[2] / "tasks" / "plan.py")
+    cfg = PlanEvalCfg(policy=tiny_checkpoint)
+    cfg.planner.aim_off = True
+    with pytest.raises(SystemExit, match="--planner.aim-off needs --miss-model"):
+        plan_task.check(cfg)
+    cfg.miss_model = tmp_path / "none.npz"
+    with pytest.raises(SystemExit, match="TD2TD miss model not found"):
+        plan_task.check(cfg)
+    with pytest.raises(SystemExit, match="--ridge must be >= 0"):
+        plan_task.check(MissTrainCfg(data=tmp_path, ridge=-1.0))

@@ -71,6 +71,13 @@ def test_planning_pipeline(tiny_checkpoint, tmp_path, capsys):
     once.planner.other_foot = "same_command"
     result = plan_task.main(once)
     assert result["path"] is False or len(result["commands"]) <= 3
+    # The landing-offset model from the same shards (fitted from a landing or two per cell), and
+    # a plan that aims off with it.
+    miss = plan_task.main(plan_task.MissTrainCfg(data=tmp_path / "data", out=tmp_path / "miss.npz", min_landings=1))
+    assert Path(miss["model"]).is_file() and (tmp_path / "miss.json").is_file()
+    once.miss_model, once.planner.aim_off = tmp_path / "miss.npz", True
+    aimed = plan_task.main(once)
+    assert aimed["path"] is False or len(aimed["commands"]) <= 3
 
     from cassie_warp.planning.evaluate import PlanEvalCfg
     from cassie_warp.planning.execute import CrossingCfg

@@ -260,3 +260,44 @@ def test_slack_weight_prefers_landings_near_a_stones_centre():
     by_error = search(state, goal, field, ConcaveModel(), cfg)
     by_slack = search(state, goal, field, ConcaveModel(), replace(cfg, slack_weight=1.0))
     assert field.margin(by_slack.targets)[0] > field.margin(by_error.targets)[0] + 0.05
+
+
+class ShortToy(LinearToyModel):
+    """The fixed toy whose every step lands 0.05 m short of its target, and a miss model that
+    knows it (aiming off halves each step's error)."""
+
+    MISS = np.array([-0.05, 0.0])
+
+    def misses(self, states):
+        n, cells = len(np.asarray(states).reshape(-1, 42)), self.grid.num_cells
+        return np.broadcast_to(self.MISS, (n, cells, 2)).copy(), np.full(cells, 0.5)
+
+
+def test_aiming_off_plans_the_predicted_landings_onto_the_stones():
+    # Stones of half size 0.04 m one easy step apart: walked at their centres, the short steps
+    # would land 0.05 m short, off them. Aimed off, each command goes 0.05 m further (error 0.05 m,
+    # halved to 0.025 m, under the centre's 0.04 m margin) and the planned landings are the centres.
+    stones = [square(*STANCE, 0.04)] + line(STANCE, 3, half=0.04)
+    goal = STANCE + 3 * np.asarray(EASY)
+    state = TouchdownState(toy_state(EASY), STANCE)
+    model = ShortToy(GridSpec(), fixed=True)
+    walked = search(state, goal, Footholds(stones), model, CFG)
+    np.testing.assert_allclose(walked.commands, [(np.hypot(*EASY), np.arctan2(EASY[1], EASY[0]))] * 3, atol=1e-9)
+    aimed = search(state, goal, Footholds(stones), model, replace(CFG, aim_off=True))
+    np.testing.assert_allclose(aimed.targets, [s[:2] for s in stones[1:]], atol=1e-9)
+    far = np.asarray(EASY) - ShortToy.MISS
+    np.testing.assert_allclose(aimed.commands, [(np.hypot(*far), np.arctan2(far[1], far[0]))] * 3, atol=1e-9)
+    np.testing.assert_allclose(aimed.errors, 0.05, atol=1e-6)
+
+
+def test_aimed_first_step_landings_turn_with_the_heading():
+    from cassie_warp.planning.planner import first_step_cells
+    from cassie_warp.td2td.grid import rotate
+
+    heading = np.pi / 2
+    model = ShortToy(GridSpec(), fixed=True)
+    state = TouchdownState(toy_state(EASY), STANCE, heading=heading)
+    fh = Footholds([square(0.0, 0.3, 0.1)])
+    _, land, _, _ = first_step_cells(state, fh, model, CFG)
+    _, aimed, _, _ = first_step_cells(state, fh, model, replace(CFG, aim_off=True))
+    np.testing.assert_allclose(aimed - land, np.broadcast_to(rotate(ShortToy.MISS, heading), land.shape), atol=1e-12)
