@@ -70,25 +70,17 @@ def make_stone_env(field_cfg: StoneFieldCfg, num_worlds: int, cfg: CrossingCfg, 
 
 
 def issue_commands(env, worlds: np.ndarray, foot: np.ndarray, command: np.ndarray) -> None:
-    """Make ``command`` (k, 2) the one just issued at the touchdown of ``foot`` in ``worlds``.
-
-    The masked form of ``td2td.branching.switch_commands``: the foot's command and target (its
-    touchdown position + offset), the observed command and the constant-mode command."""
+    """Make ``command`` (k, 2) the one just issued at the touchdown of ``foot`` in ``worlds``
+    (``td2td.branching.switch_commands`` for those worlds, from their touchdown positions)."""
     import warp as wp
 
-    from cassie_warp.td2td.branching import heading_offset_to_world
+    from cassie_warp.td2td.branching import switch_commands
 
-    b, dev = env.buf, env.device
+    dev = env.device
     rows = torch.as_tensor(np.asarray(worlds), device=dev, dtype=torch.long)
     f = torch.as_tensor(np.asarray(foot), device=dev, dtype=torch.long)
-    cmd = torch.as_tensor(np.asarray(command), device=dev, dtype=torch.float32).reshape(-1, 2)
-    heading = wp.to_torch(b.heading)[rows]
-    offset = heading_offset_to_world(torch.stack([cmd[:, 0], torch.zeros_like(cmd[:, 0])], -1), heading + cmd[:, 1])
-    wp.to_torch(b.foot_cmd)[rows, f] = cmd
-    wp.to_torch(b.target)[rows, f] = wp.to_torch(b.touchdown_pos)[rows, f] + offset
-    for name in ("last_cmd", "constant_cmd", "pending_cmd"):
-        wp.to_torch(getattr(b, name))[rows] = cmd
-    env.refresh_observations()
+    cmd = torch.as_tensor(np.asarray(command), device=dev, dtype=torch.float32)
+    switch_commands(env, f, wp.to_torch(env.buf.touchdown_pos)[rows, f], cmd, rows=rows)
 
 
 class StraightController:

@@ -68,16 +68,6 @@ def live_views(env) -> dict[str, torch.Tensor]:
     return views
 
 
-def refresh_observations(env) -> None:
-    """Recompute the observations from the current buffers (after editing commands or the clock).
-
-    The environment has no public call for this yet; its own observation stage is reused so the
-    observation cannot drift from what ``step`` produces.
-    """
-    with wp.ScopedDevice(env.wp_device):
-        env._compute_observations()
-
-
 class WorldStore:
     """``capacity`` saved world states of one environment, plus the policy's LSTM state.
 
@@ -133,8 +123,11 @@ def heading_offset_to_world(offset_xy: torch.Tensor, heading: torch.Tensor) -> t
     )
 
 
-def switch_commands(env, foot: torch.Tensor, touchdown_xy: torch.Tensor, command: torch.Tensor) -> None:
-    """Make ``command`` (N, 2) the one just issued at each world's touchdown of ``foot`` (N,).
+def switch_commands(
+    env, foot: torch.Tensor, touchdown_xy: torch.Tensor, command: torch.Tensor, rows: torch.Tensor | None = None
+) -> None:
+    """Make ``command`` (K, 2) the one just issued at the touchdown of ``foot`` (K,) in worlds
+    ``rows`` (K,; default every world, K = N).
 
     It replaces the command the environment issued at that touchdown: the foot's command and
     target (touchdown position + offset, as the command stage computes it), the command the policy
@@ -142,17 +135,15 @@ def switch_commands(env, foot: torch.Tensor, touchdown_xy: torch.Tensor, command
     recomputed so the policy's next action sees it.
     """
     b, dev = env.buf, env.device
-    n = env.num_envs
+    rows = torch.arange(env.num_envs, device=dev) if rows is None else rows.to(dev, torch.long)
     foot = foot.to(dev, torch.long)
-    command = command.to(dev, torch.float32)
-    rows = torch.arange(n, device=dev)
-    heading = wp.to_torch(b.heading)
+    command = command.to(dev, torch.float32).reshape(-1, 2)
+    heading = wp.to_torch(b.heading)[rows]
     offset = heading_offset_to_world(
         torch.stack([command[:, 0], torch.zeros_like(command[:, 0])], -1), heading + command[:, 1]
     )
-    foot_cmd, target = wp.to_torch(b.foot_cmd), wp.to_torch(b.target)
-    foot_cmd[rows, foot] = command
-    target[rows, foot] = touchdown_xy.to(dev, torch.float32) + offset
+    wp.to_torch(b.foot_cmd)[rows, foot] = command
+    wp.to_torch(b.target)[rows, foot] = touchdown_xy.to(dev, torch.float32).reshape(-1, 2) + offset
     for name in ("last_cmd", "constant_cmd", "pending_cmd"):
-        wp.to_torch(getattr(b, name)).copy_(command)
-    refresh_observations(env)
+        wp.to_torch(getattr(b, name))[rows] = command
+    env.refresh_observations()

@@ -31,9 +31,9 @@ import numpy as np
 import torch
 
 from cassie_warp.config import EnvCfg, footstep_env_cfg
-from cassie_warp.td2td.branching import WorldStore, refresh_observations, switch_commands
+from cassie_warp.td2td.branching import WorldStore, switch_commands
 from cassie_warp.td2td.dataset import Manifest, shard_name, write_shard
-from cassie_warp.td2td.grid import GridSpec, rotate
+from cassie_warp.td2td.grid import GridSpec, cartesian_to_polar, polar_to_cartesian, rotate
 
 # Step counter a round's environment random streams start from; rounds never overlap.
 _ROUND_COUNTER = 100_000
@@ -64,6 +64,11 @@ class CollectCfg:
     """Range of the walkers' random command length L [m]."""
     walker_angle: tuple[float, float] = (-math.pi, math.pi)
     """Range of the walkers' random command direction theta [rad]."""
+    walker_change: float = 0.0
+    """Largest change [m] of a walker's command at each of its touchdowns before the switching
+    one, as heading-frame offsets (uniform in a disc of this radius, its length kept within
+    ``walker_length``). 0: one constant command per walker, as in the paper. Above 0 the walkers
+    arrive at the switch with a command that changes at every touchdown, as a planner's does."""
     walker_gamma: tuple[float, float] = (1.0, 1.0)
     """Range of the walkers' step frequency gamma, kept through the branch (the policy does not
     observe it, so by default it stays at the nominal 1)."""
@@ -95,6 +100,10 @@ _RUN_FIELDS = ("policy", "out", "num_states", "device", "max_minutes", "max_new_
 
 def collection_config(cfg: CollectCfg, policy_sha256: str) -> dict:
     d = {k: v for k, v in asdict(cfg).items() if k not in _RUN_FIELDS}
+    # Constant walkers are what collections made before walker_change existed hold: leaving the
+    # default out keeps their hash, so they still resume.
+    if d.get("walker_change") == 0.0:
+        del d["walker_change"]
     d["grid"] = cfg.grid.to_dict()
     d["policy_sha256"] = policy_sha256
     return json.loads(json.dumps(d, default=str))
@@ -165,6 +174,32 @@ class Walk:
     step: np.ndarray  # (N,) policy step at which each was saved (-1: never)
 
 
+def changed_commands(rng: np.random.Generator, commands: np.ndarray, change: float, length: tuple[float, float]) -> np.ndarray:
+    """Polar commands (K, 2) moved by a uniform draw in a disc of radius ``change`` [m] of their
+    heading-frame offsets; the new length is clipped to ``length``."""
+    r = change * np.sqrt(rng.uniform(0.0, 1.0, len(commands)))
+    a = rng.uniform(-np.pi, np.pi, len(commands))
+    xy = polar_to_cartesian(commands) + np.stack([r * np.cos(a), r * np.sin(a)], -1)
+    out = cartesian_to_polar(xy)
+    out[:, 0] = np.clip(out[:, 0], *length)
+    return out
+
+
+def _change_walkers(env, td: torch.Tensor, saved: torch.Tensor, rng, cfg: CollectCfg, obs):
+    """Walkers that touched down before their switch get a changed command; returns the policy
+    observation, fresh where one changed."""
+    import warp as wp
+
+    rows = torch.nonzero((td.sum(1) > 0) & ~saved).flatten()
+    if len(rows) == 0:
+        return obs
+    current = wp.to_torch(env.buf.constant_cmd)[rows].cpu().numpy()
+    new = torch.as_tensor(changed_commands(rng, current, cfg.walker_change, cfg.walker_length))
+    foot = torch.argmax(td[rows], 1)
+    switch_commands(env, foot, wp.to_torch(env.buf.touchdown_pos)[rows, foot], new, rows=rows)
+    return env.get_observations()["policy"]
+
+
 def walk(env, policy, store: WorldStore, cfg: CollectCfg, round_index: int) -> Walk:
     """Phase A: every world walks to its switching touchdown and is saved into its own slot."""
     import warp as wp
@@ -180,9 +215,10 @@ def walk(env, policy, store: WorldStore, cfg: CollectCfg, round_index: int) -> W
     # Driven command modes start every world at phase 0, which would make the k-th touchdown the
     # same foot in every walker; a random start phase gives both feet.
     env.buf.phase.assign(start_phase.astype(np.float32))
-    refresh_observations(env)
+    env.refresh_observations()
     policy.reset(n)
     td, td_count = wp.to_torch(env.buf.touchdown), wp.to_torch(env.buf.td_count)
+    change_rng = np.random.default_rng([cfg.seed, round_index, 1])
     saved = torch.zeros(n, dtype=torch.bool, device=dev)
     step = torch.full((n,), -1, dtype=torch.long, device=dev)
     obs = env.get_observations()["policy"]
@@ -196,6 +232,8 @@ def walk(env, policy, store: WorldStore, cfg: CollectCfg, round_index: int) -> W
         store.capture(new)
         step = torch.where(new, t + 1, step)
         saved |= new
+        if cfg.walker_change > 0:
+            obs = _change_walkers(env, td, saved, change_rng, cfg, obs)
         if bool(saved.all()):
             break
     step_np = step.cpu().numpy()
@@ -338,6 +376,8 @@ def collect(cfg: CollectCfg) -> Manifest:
         raise SystemExit("collect needs a batched policy: pass the training checkpoint or exported/policy.pt")
     if cfg.states_per_batch < 1 or cfg.num_states < 1 or cfg.switch_touchdown < 1:
         raise SystemExit("num_states, states_per_batch and switch_touchdown must be at least 1")
+    if cfg.walker_change < 0:
+        raise SystemExit(f"walker_change must be 0 or more, got {cfg.walker_change}")
     if cfg.next_obs_cells < 0:
         raise SystemExit(f"next_obs_cells must be 0 or more, got {cfg.next_obs_cells}")
     cells = active_cells(cfg)
