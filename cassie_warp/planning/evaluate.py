@@ -144,11 +144,13 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
             status = StatusLine(f"planning: gap {gap:g} m ({gi + 1} of {len(cfg.gaps)}), {name}", cfg.quiet)
             result = cross(env, policy, fields, ctl, cfg.crossing, max_steps, status)
             status(f"done: {outcome_text(result.outcome)}")
+            progress = result.progress(fields)
             for di, d in enumerate(cfg.densities):
                 worlds = np.arange(di * cfg.fields, (di + 1) * cfg.fields)
                 o = result.outcome[worlds]
                 row = {"controller": name, "density": d, "gap": gap, "fields": len(worlds)}
                 row["success"] = float(np.mean(o == 1))
+                row["progress"] = float(np.mean(progress[worlds]))
                 row.update({v: float(np.mean(o == k)) for k, v in OUTCOMES.items() if k != 1})
                 if name == "planner":
                     row["no_path_touchdowns"] = ctl.no_path
@@ -187,17 +189,26 @@ def _moderate(rows, moderate) -> dict:
 
 
 def table(rows: list[dict], controllers, reach: dict | None) -> str:
-    """Markdown: success per (density, gap) for each controller, then the reachability IoU."""
+    """Markdown: success per (density, gap) for each controller, the mean progress where the rows
+    have it, then the reachability IoU."""
     lines = []
-    if rows:
-        lines = ["| density | gap [m] | " + " | ".join(controllers) + " |", "|---|---|" + "---|" * len(controllers)]
     conds = sorted({(r["density"], r["gap"]) for r in rows})
-    for d, g in conds:
-        cells = []
-        for c in controllers:
-            r = next((x for x in rows if (x["density"], x["gap"], x["controller"]) == (d, g, c)), None)
-            cells.append("–" if r is None else f"{100 * r['success']:.0f} %")
-        lines.append(f"| {d:g} | {g:g} | " + " | ".join(cells) + " |")
+
+    def block(key, fmt):
+        out = ["| density | gap [m] | " + " | ".join(controllers) + " |", "|---|---|" + "---|" * len(controllers)]
+        for d, g in conds:
+            cells = []
+            for c in controllers:
+                r = next((x for x in rows if (x["density"], x["gap"], x["controller"]) == (d, g, c)), None)
+                cells.append("–" if r is None or key not in r else fmt(r[key]))
+            out.append(f"| {d:g} | {g:g} | " + " | ".join(cells) + " |")
+        return out
+
+    if rows:
+        lines = block("success", lambda v: f"{100 * v:.0f} %")
+    if any("progress" in r for r in rows):
+        lines += ["", "Mean progress (0: the start platform's edge, 1: the goal platform's):", ""]
+        lines += block("progress", lambda v: f"{v:.2f}")
     if reach:
         lines += [""] if lines else []
         lines += ["| steps | sequence IoU | target-set IoU | reachable (sim) | reachable (model) |", "|---|---|---|---|---|"]

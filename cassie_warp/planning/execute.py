@@ -147,6 +147,20 @@ class CrossingResult:
     """Per world: (foot, x, y, target x, target y) of every touchdown, in order; the target is
     the one that touchdown aimed at."""
 
+    def progress(self, fields: list[StoneField]) -> np.ndarray:
+        """(N,) how far each world got: its furthest touchdown on a foothold, from the start
+        platform's front edge (0) to the goal platform's (1); 1 for a crossing."""
+        out = np.zeros(len(self.outcome))
+        for w, (f, tds) in enumerate(zip(fields, self.touchdowns)):
+            if self.outcome[w] == SUCCESS:
+                out[w] = 1.0
+                continue
+            xy = np.array([t[1:3] for t in tds], dtype=np.float64).reshape(-1, 2)
+            held = xy[f.footholds().contains(xy)] if len(xy) else xy
+            if len(held):
+                out[w] = (held[:, 0].max() - f.cfg.start_x) / (f.cfg.goal_x - f.cfg.start_x)
+        return np.clip(out, 0.0, 1.0)
+
     def success_rate(self, worlds=None) -> float:
         o = self.outcome if worlds is None else self.outcome[np.asarray(worlds)]
         return float(np.mean(o == SUCCESS)) if len(o) else float("nan")

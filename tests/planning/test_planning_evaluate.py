@@ -32,7 +32,9 @@ def test_table_lists_finished_conditions_and_skips_an_empty_crossing_table():
         {"controller": "straight", "density": 0.8, "gap": 0.1, "success": 0.0},
     ]
     text = table(rows, ("planner", "straight", "greedy"), None)
-    assert "| 0.8 | 0.1 | 25 % | 0 % | – |" in text
+    assert "| 0.8 | 0.1 | 25 % | 0 % | – |" in text and "progress" not in text
+    rows[0]["progress"] = 0.4
+    assert "| 0.8 | 0.1 | 0.40 | – | – |" in table(rows, ("planner", "straight", "greedy"), None)
     only_reach = table([], (), REACH)
     assert only_reach.startswith("| steps | sequence IoU")
     assert "| 1 | 0.50 | 0.40 | 25 % | 50 % |" in only_reach
@@ -101,3 +103,24 @@ def test_aiming_off_without_a_miss_model_is_refused_before_anything_is_built(tin
         plan_task.check(cfg)
     with pytest.raises(SystemExit, match="--ridge must be >= 0"):
         plan_task.check(MissTrainCfg(data=tmp_path, ridge=-1.0))
+
+
+def test_progress_counts_the_furthest_touchdown_on_a_foothold():
+    import numpy as np
+
+    from cassie_warp.planning.execute import FELL, OFF_STONE, SUCCESS, CrossingResult
+
+    cfg = StoneFieldCfg(rows=2, cols=1, density=1.0)
+    field = field_layout(cfg, 0, 0)
+    first = field.boxes[2]  # the first grid stone (after the two platforms)
+    gap_x = first[0] - first[2] - 0.5 * cfg.gap  # in the gap in front of it
+    tds = [
+        [],
+        [(0, 0.0, 0.0, 0, 0), (1, first[0], first[1], 0, 0), (0, first[0] + first[2] + 0.5 * cfg.gap, 0.0, 0, 0)],
+        [(0, 0.0, 0.0, 0, 0), (1, gap_x, 0.0, 0, 0)],
+        [(0, 0.0, 0.0, 0, 0)],
+    ]
+    result = CrossingResult(np.array([SUCCESS, OFF_STONE, OFF_STONE, FELL]), tds)
+    p = result.progress([field] * 4)
+    expected = (first[0] - cfg.start_x) / (cfg.goal_x - cfg.start_x)
+    np.testing.assert_allclose(p, [1.0, expected, 0.0, 0.0])
