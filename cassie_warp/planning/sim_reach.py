@@ -141,7 +141,8 @@ def reach_iou(model: StepModel, cfg: SimReachCfg, status=None) -> dict:
     ``status`` (a ``StatusLine``) hears what runs."""
     from cassie_warp.policy import load_policy
     from cassie_warp.td2td.branching import WorldStore
-    from cassie_warp.td2td.collect import CollectCfg, make_env, walk
+    from cassie_warp.td2td.collect import CollectCfg, make_env
+    from cassie_warp.td2td.walkers import walk
 
     device = cfg.device or ("cuda:0" if torch.cuda.is_available() else "cpu")
     n = cfg.states * cfg.sequences

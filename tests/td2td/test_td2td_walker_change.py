@@ -4,7 +4,8 @@ import json
 
 import numpy as np
 
-from cassie_warp.td2td.collect import changed_commands, collect
+from cassie_warp.td2td.collect import collect
+from cassie_warp.td2td.walkers import changed_commands
 from cassie_warp.td2td.dataset import load_data
 from cassie_warp.td2td.grid import polar_to_cartesian
 
