@@ -119,7 +119,7 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
     def write(reach=None, complete=False) -> dict:
         metrics = {
             "rows": rows,
-            "moderate": _moderate(rows, cfg.moderate),
+            "moderate": moderate_success(rows, cfg.moderate),
             "reachability_iou": reach,
             "complete": complete,
             "seconds": round(time.time() - t0, 1),
@@ -184,7 +184,8 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
     return write(reach, complete=True)
 
 
-def _moderate(rows, moderate) -> dict:
+def moderate_success(rows, moderate) -> dict:
+    """Each controller's success on the moderate (density, gap)."""
     return {r["controller"]: r["success"] for r in rows if (r["density"], r["gap"]) == tuple(moderate)}
 
 

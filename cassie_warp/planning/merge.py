@@ -13,7 +13,7 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-from cassie_warp.planning.evaluate import CONTROLLERS, _moderate, table
+from cassie_warp.planning.evaluate import CONTROLLERS, moderate_success, table
 
 # Settings a run's numbers depend on (its gaps, densities, controllers and output do not).
 _SHARED = ("policy", "error_model", "state_model", "walker_states", "miss_model", "planner", "seed", "moderate")
@@ -80,7 +80,7 @@ def merge_evaluations(cfg: PlanMergeCfg) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     metrics = {
         "rows": rows,
-        "moderate": _moderate(rows, first["moderate"]),
+        "moderate": moderate_success(rows, first["moderate"]),
         "reachability_iou": reach,
         "complete": all(m.get("complete", True) for _, m in runs),
         "seconds": round(sum(m["seconds"] for _, m in runs), 1),

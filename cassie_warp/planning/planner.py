@@ -143,14 +143,9 @@ def first_step_cells(state: TouchdownState, footholds: Footholds, model: StepMod
     cells the model calls reachable (error under the threshold, length within the limit) and
     those of them whose error is also under the margin of each stone the rule lands a foot on."""
     g = model.grid
-    err = model.errors(np.asarray(state.obs)[None])[0]
     offsets = rotate(g.cell_xy(), state.heading)
-    land = np.asarray(state.stance_xy, dtype=np.float64) + offsets
-    room = err
-    if cfg.aim_off:
-        miss, ratio = model.misses(np.asarray(state.obs)[None])
-        land = land + rotate(miss[0], state.heading)
-        room = err * ratio
+    stance = np.asarray(state.stance_xy, dtype=np.float64).reshape(1, 2)
+    err, land, room = (a[0] for a in _landings(model, np.asarray(state.obs)[None], stance, offsets, state.heading, cfg))
     reach = (err < cfg.threshold) & close_to_walked(np.asarray(state.obs)[None], g, cfg.max_change)[0]
     if cfg.max_length is not None:
         reach &= g.cell_commands()[:, 0] <= cfg.max_length
@@ -163,6 +158,19 @@ def first_step_cells(state: TouchdownState, footholds: Footholds, model: StepMod
     if cfg.other_foot == "same_command" and other is not None:
         safe &= err + cfg.safety < footholds.margin(np.asarray(state.other_xy) + offsets)
     return err, land, reach, safe
+
+
+def _landings(model: StepModel, states: np.ndarray, origins: np.ndarray, offsets: np.ndarray, heading: float, cfg: PlannerCfg):
+    """For states (B, 42) whose moving foot stands at ``origins`` (B, 2): (B, cells) predicted
+    errors, (B, cells, 2) world landings and the error each margin test must beat. The landing is
+    the cell's target, or with ``aim_off`` the target plus the predicted miss, whose error is then
+    scaled by the miss model's ratio."""
+    err = model.errors(states)
+    land = origins[:, None] + offsets[None]
+    if not cfg.aim_off:
+        return err, land, err
+    miss, ratio = model.misses(states)
+    return err, land + rotate(miss, heading), err * ratio[None]
 
 
 def _lateral(d: np.ndarray, heading: float) -> np.ndarray:
@@ -212,14 +220,8 @@ def search(
     trail: list[tuple[np.ndarray, ...]] = []
     expanded = 0
     for depth in range(1, cfg.max_steps + 1):
-        err = model.errors(states)
+        err, land, room = _landings(model, states, feet[:, :2], offsets, state.heading, cfg)
         expanded += len(states)
-        land = feet[:, None, :2] + offsets[None]
-        room = err
-        if cfg.aim_off:
-            miss, ratio = model.misses(states)
-            land = land + rotate(miss, state.heading)
-            room = err * ratio[None]
         ok = allowed[None] & (err < cfg.threshold) & close_to_walked(states, g, cfg.max_change)
         margin = np.full(ok.shape, -np.inf)
         margin[ok] = margins.margin(land[ok])

@@ -57,16 +57,17 @@ class MissModel:
     def save(self, path: str | os.PathLike) -> None:
         import json
 
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as f:
-            np.savez_compressed(
-                f, format=np.array(FORMAT), grid=np.array(json.dumps(self.grid.to_dict())), mean=self.mean,
-                std=self.std, weights=self.weights.astype(np.float32), spread=self.spread, ratio=self.ratio,
-                info=np.array(json.dumps(self.info)),
-            )  # fmt: skip
-        os.replace(tmp, path)
+        from cassie_warp.rl import atomic_write_bytes
+
+        def write(tmp):
+            with open(tmp, "wb") as f:
+                np.savez_compressed(
+                    f, format=np.array(FORMAT), grid=np.array(json.dumps(self.grid.to_dict())), mean=self.mean,
+                    std=self.std, weights=self.weights.astype(np.float32), spread=self.spread, ratio=self.ratio,
+                    info=np.array(json.dumps(self.info)),
+                )  # fmt: skip
+
+        atomic_write_bytes(path, write)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> MissModel:
@@ -84,6 +85,13 @@ class MissModel:
             )  # fmt: skip
 
 
+def _misses(data: TD2TDData, rows=slice(None)) -> np.ndarray:
+    """(S, cells, 2) each branch's landing less its cell's target (NaN where it fell)."""
+    g = data.grid
+    reached = data["reached"][rows].astype(np.float64)
+    return (reached - g.cell_xy().reshape(g.nx, g.ny, 2)).reshape(len(reached), -1, 2)
+
+
 def fit_miss_model(
     data: TD2TDData,
     ridge: float = 10.0,
@@ -95,10 +103,9 @@ def fit_miss_model(
     the error map's (same fractions and seed), so all the models hold out the same states."""
     if ridge < 0 or min_landings < 1:
         raise ValueError(f"ridge must be >= 0 and min_landings >= 1, got {ridge}, {min_landings}")
-    g = data.grid
     parts = split_states(data["state_id"], split, split_seed)
     obs = data["obs"].astype(np.float64)
-    miss = (data["reached"].astype(np.float64) - g.cell_xy().reshape(g.nx, g.ny, 2)).reshape(len(obs), -1, 2)
+    miss = _misses(data)
     landed = np.isfinite(miss).all(-1)
     tr, va = parts["train"], parts["val"]
     mean, std = obs[tr].mean(0), np.maximum(obs[tr].std(0), 1e-6)
@@ -118,20 +125,19 @@ def fit_miss_model(
         ratio[c] = spread[c] / max(float(np.mean(np.linalg.norm(miss[check, c], axis=-1))), 1e-9)
     info = {"ridge": ridge, "min_landings": min_landings, "split": list(split), "split_seed": split_seed,
             "states": {k: len(v) for k, v in parts.items()}}  # fmt: skip
-    return MissModel(g, mean, std, weights, spread, ratio, info)
+    return MissModel(data.grid, mean, std, weights, spread, ratio, info)
 
 
 def score_miss_model(model: MissModel, data: TD2TDData, rows, half_width: float = 0.15, max_median_error: float = 0.15) -> dict:
     """On states ``rows``, over the cells whose median error there is under ``max_median_error``:
     how often a landing is within ``half_width`` of its target along both axes, as walked and
     once the predicted miss is aimed off, and the RMS miss length both ways."""
-    g = data.grid
     rows = np.asarray(rows)
     err = data["error"][rows].reshape(len(rows), -1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # cells where every branch fell
         good = np.nanmedian(np.where(np.isfinite(err), err, np.nan), axis=0) < max_median_error
-    miss = (data["reached"][rows].astype(np.float64) - g.cell_xy().reshape(g.nx, g.ny, 2)).reshape(len(rows), -1, 2)
+    miss = _misses(data, rows)
     rest = miss - model.predict(data["obs"][rows])
     m, r = miss[:, good], rest[:, good]
     ok = np.isfinite(m).all(-1)
