@@ -1,10 +1,13 @@
-"""Score a TD2TD model: grid MSE, per-cell error, reachable-set IoU, maps and the speed box plot.
+"""Score a TD2TD model: grid MSE, per-cell error, reachable-set IoU, landing calibration, maps and
+the speed box plot.
 
 A command is reachable when its step error is below 0.15 m. For each evaluated state the
 predicted reachable set (predicted error < 0.15 m) is compared with the measured one by
 intersection over union; a branch that fell counts as unreachable and cells never collected are
 left out of both sets. The box plot bins the measured reachable-set size by the pelvis's
-horizontal speed at the switching touchdown (the paper: faster means a smaller set).
+horizontal speed at the switching touchdown (the paper: faster means a smaller set). The landing
+calibration (``td2td.calibration``, data with landings only) bins the branches by predicted error
+and measures how far their landings fall from their targets.
 """
 
 from __future__ import annotations
@@ -16,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cassie_warp.rl import atomic_write_json
+from cassie_warp.rl import atomic_write_bytes, atomic_write_json
+from cassie_warp.td2td.calibration import box_distance, calibration_table, table_markdown
 from cassie_warp.td2td.dataset import TD2TDData, load_data, split_states
 from cassie_warp.td2td.grid import GridSpec, polar_to_cartesian
 from cassie_warp.td2td.model import REACHABLE_ERROR, TD2TDModel
@@ -88,6 +92,10 @@ def score(
             "iou_pooled": pooled_t,
         }
     area = model.grid.cell_area
+    calibration = None
+    if "reached" in data.arrays:
+        box = np.where(mask, box_distance(data["reached"], data["fell"], model.grid), np.nan)
+        calibration = calibration_table(pred, box, y, threshold)
     return {
         "pred": pred,
         "label": np.where(mask, y, np.nan),
@@ -109,6 +117,7 @@ def score(
             "reachable_area_pred_m2": float(pred_reach.sum((1, 2)).mean() * area) if len(y) else float("nan"),
             "threshold_m": threshold,
             "iou_by_threshold": by_threshold,
+            "landing_calibration": calibration,
         },
     }
 
@@ -269,6 +278,9 @@ def evaluate(cfg: EvalCfg) -> dict:
         "speed_bins": box,
     }
     atomic_write_json(out / "metrics.json", json.loads(json.dumps(metrics, default=float)))
+    if res["metrics"]["landing_calibration"]:
+        text = table_markdown(res["metrics"]["landing_calibration"])
+        atomic_write_bytes(out / "calibration.md", lambda tmp: Path(tmp).write_text(text))
     np.savez_compressed(
         out / "per_cell.npz", per_cell_mse=res["per_cell_mse"], iou=res["iou"], state_id=part["state_id"]
     )

@@ -124,8 +124,11 @@ def test_train_evaluate_package_predict(collected, tmp_path):
     for key in ("mse", "iou_mean", "iou_pooled", "reachable_area_true_m2", "reachable_area_pred_m2"):
         assert np.isfinite(metrics[key]) or key.startswith("iou"), key
     assert metrics["states"] == NUM_STATES and metrics["samples"] == NUM_STATES * len(CELLS)
-    for name in ("metrics.json", "maps.png", "speed_box.png", "per_cell_error.png"):
+    for name in ("metrics.json", "maps.png", "speed_box.png", "per_cell_error.png", "calibration.md"):
         assert (eval_dir / name).is_file(), name
+    rows = metrics["landing_calibration"]
+    assert rows and sum(r["branches"] for r in rows) <= metrics["samples"]
+    assert all(0.0 <= r["within"]["0.15"] <= 1.0 for r in rows)
 
     td2td.main(
         tyro.cli(
