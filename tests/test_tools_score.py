@@ -19,8 +19,9 @@ def test_score_is_written_into_progress(tiny_checkpoint, tmp_path):
     result = score_snapshot.main(args)
     saved = json.loads(progress.read_text())
     assert saved["name"] == "tiny" and saved["score"]["random_0.3m_0deg"]["worlds"] == 2
-    r = result["random_0.3m_0deg"]
-    assert 0.0 <= r["survival_rate"] <= 1.0
-    assert r["step_error_mean"] is None or math.isfinite(r["step_error_mean"])
+    for key in ("random_0.3m_0deg", "random_0.3m_20deg"):
+        r = result[key]
+        assert r["worlds"] == 2 and 0.0 <= r["survival_rate"] <= 1.0
+        assert r["step_error_mean"] is None or math.isfinite(r["step_error_mean"])
     assert result["constant_strides"]["target_m"] == [0.3, 0.5, 0.8]
     assert len(result["constant_strides"]["falls"]) == 3

@@ -2,8 +2,10 @@
 
 Two short tests of the paper's protocol, enough to rank snapshots of one run:
 
-- the random-command test at ±0.3 m / 0° (fixed gamma for the base policy, the heuristic rule for
-  the heuristic one): survival and mean step error over ``--worlds`` worlds x ``--footsteps``;
+- the random-command test at ±0.3 m / 0° and at ±0.3 m / ±20° (fixed gamma for the base policy,
+  the heuristic rule for the heuristic one): survival and mean step error over ``--worlds`` worlds
+  x ``--footsteps`` per range. The ±20° range is there because a fine-tune on length
+  increments alone can sharpen the first range while it loses steps whose direction changes;
 - constant 0.3 / 0.5 / 0.8 m commands in plain C MuJoCo at 2 kHz (100 solver iterations): the
   same-side stride, measured from the foot sites at each clock touchdown.
 
@@ -29,6 +31,9 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from cassie_warp import cli  # noqa: E402
+
+RANGES = {0: "random_0.3m_0deg", 1: "random_0.3m_20deg"}
+"""Random-command ranges scored (indices of the paper's ranges) and their keys in the score."""
 
 
 @dataclass
@@ -67,17 +72,17 @@ def score(args: Args) -> dict:
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as out:
         random_ctx = Context(EvalSettings(device=device, backend=backend), args.policy, out, policy=policy)
-        random = run_random(random_ctx, RandomCfg(gamma_modes=(args.gamma_mode,), ranges=(0,), worlds=args.worlds, footsteps=args.footsteps))
+        random_cfg = RandomCfg(gamma_modes=(args.gamma_mode,), ranges=tuple(RANGES), worlds=args.worlds, footsteps=args.footsteps)
+        random = run_random(random_ctx, random_cfg)
         cpu_policy = policy if device == "cpu" else cli.load_policy(args.policy, "cpu")
         stride_ctx = Context(
             EvalSettings(device="cpu", backend="mujoco", reference_physics=True), args.policy, out, policy=cpu_policy
         )
         constant = run_constant(stride_ctx, ConstantCfg(repeats=args.stride_repeats, steps=args.stride_steps))
-    test = random["tests"][0]
     rows = constant["summary"]["rows"]
     gpu = torch.cuda.get_device_name(torch.device(device)) if device.startswith("cuda") else None
-    return {
-        "random_0.3m_0deg": {
+    scores = {
+        key: {
             "gamma_mode": args.gamma_mode,
             "survival_rate": test["survival"],
             "step_error_mean": test["stats"]["mean"],
@@ -87,7 +92,11 @@ def score(args: Args) -> dict:
             "footsteps": args.footsteps,
             "simulator": f"{'Newton' if backend == 'newton' else 'C MuJoCo'}, training physics",
             "device": gpu or "cpu",
-        },
+        }
+        for key, test in zip(RANGES.values(), random["tests"], strict=True)
+    }
+    return {
+        **scores,
         "constant_strides": {
             "target_m": [r["target"] for r in rows],
             "stride_m": [r["measured"]["mean"] for r in rows],
@@ -114,11 +123,14 @@ def main(args: Args) -> dict:
     if progress is not None and not progress.is_file():
         cli.fail(f"--progress not found: {progress}")
     result = score(args)
-    r, c = result["random_0.3m_0deg"], result["constant_strides"]
+    c = result["constant_strides"]
     strides = " / ".join(_m(s) for s in c["stride_m"])
+    ranges = "; ".join(
+        f"{label}: survival {r['survival_rate']:.3f}, step error {_m(r['step_error_mean'])} ± {_m(r['step_error_std'])} m"
+        for label, r in (("±0.3 m / 0°", result["random_0.3m_0deg"]), ("±0.3 m / ±20°", result["random_0.3m_20deg"]))
+    )
     print(
-        f"{args.policy}: ±0.3 m / 0° ({r['gamma_mode']} gamma) survival {r['survival_rate']:.3f}, "
-        f"step error {_m(r['step_error_mean'])} ± {_m(r['step_error_std'])} m; strides for 0.3 / 0.5 / 0.8 m: "
+        f"{args.policy} ({args.gamma_mode} gamma): {ranges}; strides for 0.3 / 0.5 / 0.8 m: "
         f"{strides} m, falls {sum(c['falls'])}  ({result['wall_s']:.0f} s)"
     )
     if progress is not None:
