@@ -32,8 +32,8 @@ sys.path.insert(0, str(REPO))
 
 from cassie_warp import cli  # noqa: E402
 
-RANGES = {0: "random_0.3m_0deg", 1: "random_0.3m_20deg"}
-"""Random-command ranges scored (indices of the paper's ranges) and their keys in the score."""
+RANGES = {0: ("random_0.3m_0deg", "±0.3 m / 0°"), 1: ("random_0.3m_20deg", "±0.3 m / ±20°")}
+"""Random-command ranges scored (indices of the paper's ranges): their keys in the score, and labels."""
 
 
 @dataclass
@@ -93,7 +93,7 @@ def score(args: Args) -> dict:
             "simulator": f"{'Newton' if backend == 'newton' else 'C MuJoCo'}, training physics",
             "device": gpu or "cpu",
         }
-        for key, test in zip(RANGES.values(), random["tests"], strict=True)
+        for (key, _), test in zip(RANGES.values(), random["tests"], strict=True)
     }
     return {
         **scores,
@@ -126,8 +126,9 @@ def main(args: Args) -> dict:
     c = result["constant_strides"]
     strides = " / ".join(_m(s) for s in c["stride_m"])
     ranges = "; ".join(
-        f"{label}: survival {r['survival_rate']:.3f}, step error {_m(r['step_error_mean'])} ± {_m(r['step_error_std'])} m"
-        for label, r in (("±0.3 m / 0°", result["random_0.3m_0deg"]), ("±0.3 m / ±20°", result["random_0.3m_20deg"]))
+        f"{label}: survival {result[key]['survival_rate']:.3f}, "
+        f"step error {_m(result[key]['step_error_mean'])} ± {_m(result[key]['step_error_std'])} m"
+        for key, label in RANGES.values()
     )
     print(
         f"{args.policy} ({args.gamma_mode} gamma): {ranges}; strides for 0.3 / 0.5 / 0.8 m: "
