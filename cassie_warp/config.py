@@ -39,7 +39,7 @@ class ClockCfg:
             raise ValueError(f"clock.kappa must be >= 10.5 (sharp phase boundaries), got {self.kappa}")
 
 
-COMMAND_MODES = ("train", "constant", "sequence", "random_increment")
+COMMAND_MODES = ("train", "constant", "sequence", "random_increment", "disc_increment")
 GAMMA_MODES = ("sampled", "fixed", "linear", "heuristic", "external", "learned")
 
 
@@ -48,7 +48,9 @@ class CommandCfg:
     mode: str = "train"
     """Where a touchdown's next command comes from: train (random, resampled w.p. `resample_prob`
     per step), constant (per-world buffer), sequence (per-world, per-foot table) or
-    random_increment (previous command plus a random increment)."""
+    random_increment (previous command plus a random increment of L and theta) or disc_increment
+    (the previous command's point moved anywhere within a disc of radius `increment_length`, the
+    change a footstep planner's `max_change` allows)."""
     gamma_mode: str = "sampled"
     """Step frequency: sampled (with the command), fixed, linear in L, heuristic, external (per
     world), or learned: the policy outputs gamma as an 11th action (docs/learned_gamma.md)."""
@@ -72,11 +74,11 @@ class CommandCfg:
     fixed_swing_ratio: float = 0.45
     """Swing ratio of the fixed, linear and heuristic modes."""
     increment_length: float = 0.3
-    """random_increment: half-width of the increment of L [m]."""
+    """random_increment: half-width of the increment of L [m]; disc_increment: the disc's radius [m]."""
     increment_angle: float = 0.0
     """random_increment: half-width of the increment of theta [rad]."""
     min_increment: float = 0.01
-    """random_increment: increments moving the commanded point less than this [m] are redrawn."""
+    """random_increment, disc_increment: increments moving the commanded point less than this [m] are redrawn."""
     heuristic_avg_weight: float = 0.3
     """heuristic: weight of the newest command in the moving average U_avg."""
     heuristic_gamma: tuple[float, float] = (0.5, 1.5)

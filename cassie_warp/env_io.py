@@ -97,8 +97,9 @@ class CommandInputs:
         self.buf.sequence_cmd.assign(full)
 
     def set_command_rules(self, gamma_modes, increments) -> None:
-        """Per-world gamma mode (names of config.GAMMA_MODES) and random_increment half-widths
-        (L [m], theta [rad]), so that one environment runs several test conditions at once."""
+        """Per-world gamma mode (names of config.GAMMA_MODES) and increment sizes: random_increment
+        half-widths (L [m], theta [rad]), or (radius [m], unused) for disc_increment, so that one
+        environment runs several test conditions at once."""
         unknown = sorted(set(gamma_modes) - set(params.GAMMA_MODES))
         if unknown:
             raise ValueError(f"unknown gamma modes {unknown}; choose from {tuple(params.GAMMA_MODES)}")

@@ -7,7 +7,7 @@ from cassie_warp.config import REWARD_TERMS, EnvCfg
 from cassie_warp.kernels import commands, events, observations, rewards
 from cassie_warp.kernels.clock import vonmises_cdf_gain
 
-COMMAND_MODES = {"train": 0, "constant": 1, "sequence": 2, "random_increment": 3}
+COMMAND_MODES = {"train": 0, "constant": 1, "sequence": 2, "random_increment": 3, "disc_increment": 4}
 GAMMA_MODES = {"sampled": 0, "fixed": 1, "linear": 2, "heuristic": 3, "external": 4, "learned": 5}
 
 

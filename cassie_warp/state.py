@@ -37,7 +37,7 @@ class EnvBuffers:
     sequence_cmd: wp.array  # (N, 2, SEQUENCE_CAPACITY) vec2 per-foot command table of the sequence mode
     external_gamma: wp.array  # (N,) gamma of the external gamma mode
     external_ratio: wp.array  # (N,) swing ratio of the external gamma mode
-    increment: wp.array  # (N,) vec2 half-widths (L [m], theta [rad]) of the random_increment mode's dU
+    increment: wp.array  # (N,) vec2: random_increment, half-widths (L [m], theta [rad]) of dU; disc_increment, (radius [m], unused)
     gamma_rule: wp.array  # (N,) int each world's gamma mode (params.GAMMA_MODES)
     # Actions and previous values
     action: wp.array  # (N, 10) the policy's action for the motors

@@ -23,6 +23,7 @@ MODE_TRAIN = wp.constant(0)
 MODE_CONSTANT = wp.constant(1)
 MODE_SEQUENCE = wp.constant(2)
 MODE_RANDOM_INCREMENT = wp.constant(3)
+MODE_DISC_INCREMENT = wp.constant(4)
 GAMMA_SAMPLED = wp.constant(0)
 GAMMA_FIXED = wp.constant(1)
 GAMMA_LINEAR = wp.constant(2)
@@ -135,6 +136,29 @@ def increment_command(previous: wp.vec2, half_width: wp.vec2, rng: wp.uint32, p:
 
 
 @wp.func
+def disc_increment_command(previous: wp.vec2, radius: float, rng: wp.uint32, p: CommandParams):
+    """The previous command's point (heading frame) moved by a draw uniform in a disc of
+    ``radius`` metres, back in polar form with L clipped to its range, and the advanced random
+    state; as in ``increment_command``, a move under ``min_increment`` metres is redrawn."""
+    start = command_point(previous)
+    best = previous
+    found = int(0)
+    for _ in range(16):
+        if found == 0:
+            r = radius * wp.sqrt(wp.randf(rng))
+            a = wp.randf(rng, -PI, PI)
+            point = start + wp.vec2(r * wp.cos(a), r * wp.sin(a))
+            length = wp.length(point)
+            angle = previous[1]
+            if length > 1e-6:
+                angle = wp.atan2(point[1], point[0])
+            best = wp.vec2(wp.clamp(length, p.length_lo, p.length_hi), angle)
+            if wp.length(command_point(best) - start) >= p.min_increment:
+                found = 1
+    return best, rng
+
+
+@wp.func
 def next_command(
     world: int,
     foot: int,
@@ -156,6 +180,8 @@ def next_command(
         command = sequence_cmd[world, foot, wp.min(sequence_index, n - 1)]
     elif p.mode == MODE_RANDOM_INCREMENT:
         command, rng = increment_command(previous, increment, rng, p)
+    elif p.mode == MODE_DISC_INCREMENT:
+        command, rng = disc_increment_command(previous, increment[0], rng, p)
     return command, rng
 
 

@@ -38,3 +38,69 @@ def test_gamma_heuristic_branches():
     avg, tar = (0.6, 0.0), (0.3, 0.5)
     delta = math.hypot(0.3, 0.5)
     assert commands.gamma_heuristic(wp.vec2(*avg), wp.vec2(*tar)) == pytest.approx(1 / (0.8 + delta) ** 2, rel=1e-5)
+
+
+@wp.kernel
+def _draw_increments(
+    p: commands.CommandParams,
+    previous_in: wp.array[wp.vec2],
+    size_in: wp.vec2,
+    disc: int,
+    command_out: wp.array[wp.vec2],
+):
+    i = wp.tid()
+    rng = wp.rand_init(11, i)
+    if disc != 0:
+        command, rng = commands.disc_increment_command(previous_in[i], size_in[0], rng, p)
+    else:
+        command, rng = commands.increment_command(previous_in[i], size_in, rng, p)
+    command_out[i] = command
+
+
+def _draws(previous, size, disc, length=(0.0, 0.8), min_increment=0.01):
+    from cassie_warp.config import EnvCfg
+    from cassie_warp.params import command_params
+
+    cfg = EnvCfg()
+    cfg.commands.step_length, cfg.commands.min_increment = length, min_increment
+    prev = wp.array(np.asarray(previous, dtype=np.float32), dtype=wp.vec2)
+    out = wp.zeros(len(previous), dtype=wp.vec2)
+    wp.launch(_draw_increments, dim=len(previous), inputs=[command_params(cfg), prev, wp.vec2(*size), int(disc)], outputs=[out])
+    return out.numpy()
+
+
+def _points(polar):
+    return np.stack([polar[:, 0] * np.cos(polar[:, 1]), polar[:, 0] * np.sin(polar[:, 1])], -1)
+
+
+def test_disc_increment_moves_the_point_uniformly_within_the_disc():
+    n, radius = 4000, 0.3
+    previous = np.tile([0.4, 0.2], (n, 1))
+    new = _draws(previous, (radius, 0.0), disc=True)
+    moved = _points(new) - _points(previous)
+    dist = np.linalg.norm(moved, axis=1)
+    assert dist.max() <= radius + 1e-5 and dist.min() >= 0.01 - 1e-6
+    # Uniform in the disc: mean offset ~0, mean squared distance r^2 / 2, every direction drawn.
+    assert np.abs(moved.mean(0)).max() < 0.01
+    assert np.mean(dist**2) == pytest.approx(radius**2 / 2, rel=0.05)
+    sideways = np.abs(moved[:, 1]) > 0.25
+    assert sideways.mean() > 0.02  # a polar +-20 deg increment of a 0.4 m step never moves 0.25 m sideways
+
+
+def test_disc_increment_clips_the_length_and_keeps_the_direction_of_a_zero_step():
+    n = 2000
+    new = _draws(np.tile([0.75, 0.0], (n, 1)), (0.3, 0.0), disc=True)
+    assert new[:, 0].max() <= 0.8 + 1e-6 and (new[:, 0] > 0.79).any()
+    assert np.all(np.abs(new[:, 1]) <= math.pi + 1e-6)
+    # A command of length 0 keeps a direction when the draw lands on it.
+    same = _draws(np.tile([0.0, 1.0], (4, 1)), (0.0, 0.0), disc=True, min_increment=0.0)
+    assert np.allclose(same, [[0.0, 1.0]] * 4, atol=1e-6)
+
+
+def test_polar_increment_stays_within_its_half_widths():
+    n = 2000
+    previous = np.tile([0.4, 0.0], (n, 1))
+    new = _draws(previous, (0.3, math.radians(20)), disc=False)
+    assert np.all(np.abs(new[:, 0] - 0.4) <= 0.3 + 1e-6)
+    assert np.all(np.abs(new[:, 1]) <= math.radians(20) + 1e-6)
+    assert np.abs(_points(new)[:, 1]).max() < 0.7 * math.sin(math.radians(20)) + 1e-5
