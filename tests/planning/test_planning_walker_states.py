@@ -1,5 +1,6 @@
 """Next-touchdown states looked up among recorded walkers (planning.models.WalkerStates)."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -131,3 +132,24 @@ def test_missing_walker_states_are_refused_before_anything_is_built(tmp_path):
     cfg.planner.other_foot = "both"
     with pytest.raises(SystemExit, match="other_foot must be one of"):
         plan_task.check(cfg)
+
+
+STEPPING = ASSETS / "stepping"
+STEPPING_EVAL = Path(__file__).resolve().parents[2] / "docs" / "planning" / "stepping" / "map" / "metrics.json"
+
+
+@pytest.mark.skipif(not (STEPPING / "td2td_model.pt").is_file(), reason="no committed map of the footstep fine-tune")
+def test_the_fine_tunes_map_loads_with_its_own_walkers_as_the_planner_loads_them():
+    model = LearnedStepModel.load(str(STEPPING / "td2td_model.pt"), walker_states=str(STEPPING / "walker_states.npz"))
+    record = json.loads((STEPPING / "td2td_model.json").read_text())
+    manifest = json.loads((STEPPING / "manifest.json").read_text())
+    assert record["collection"] == manifest["config_hash"] and manifest["config"]["walker_change"] > 0
+    walkers = model.state_model.obs
+    assert len(walkers) == manifest["totals"]["states"] == sum(record["states"].values())
+    errors = model.errors(walkers)
+    assert np.isfinite(errors).all() and errors.min() >= -0.05
+    # Its walkers are mostly its training states; their predicted reachable area is the test
+    # split's recorded one to within what a different draw of states moves it.
+    area = (errors < 0.15).sum(1).mean() * GRID.cell_area
+    recorded = json.loads(STEPPING_EVAL.read_text())
+    assert area == pytest.approx(recorded["reachable_area_pred_m2"], abs=0.05)
