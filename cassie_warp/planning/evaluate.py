@@ -152,6 +152,9 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
                 row["success"] = float(np.mean(o == 1))
                 row["progress"] = float(np.mean(progress[worlds]))
                 row.update({v: float(np.mean(o == k)) for k, v in OUTCOMES.items() if k != 1})
+                # A controller's first command is issued at the touchdown after the warm-up and
+                # aims at that foot's next one, two touchdowns later.
+                row["landings"] = result.landings(fields, cfg.crossing.warmup_touchdowns + 2, worlds)
                 if name == "planner":
                     row["no_path_touchdowns"] = ctl.no_path
                 rows.append(row)

@@ -161,6 +161,44 @@ class CrossingResult:
                 out[w] = (held[:, 0].max() - f.cfg.start_x) / (f.cfg.goal_x - f.cfg.start_x)
         return np.clip(out, 0.0, 1.0)
 
+    def landings(self, fields: list[StoneField], skip: int, worlds=None) -> dict:
+        """How the controller's touchdowns landed, over ``worlds`` (default all): the touchdowns
+        after the first ``skip`` of each world (those whose targets the controller set), each one's
+        miss of its target and its target's margin on the stones (signed: negative off them), and
+        the same for the touchdown that ended each off-stone walk. Says whether walks end on
+        targets near edges or on landings that scatter."""
+        worlds = range(len(self.outcome)) if worlds is None else np.asarray(worlds)
+        miss, margin, last_miss, last_margin, last_index = [], [], [], [], []
+        for w in worlds:
+            tds = np.array(self.touchdowns[w][skip:], dtype=np.float64).reshape(-1, 5)
+            if not len(tds):
+                continue
+            m = np.linalg.norm(tds[:, 1:3] - tds[:, 3:5], axis=1)
+            g = fields[w].footholds().margin(tds[:, 3:5])
+            miss.append(m)
+            margin.append(g)
+            if self.outcome[w] == OFF_STONE:
+                last_miss.append(m[-1])
+                last_margin.append(g[-1])
+                last_index.append(len(tds))
+
+        def stats(v):
+            v = np.asarray(v, dtype=np.float64)
+            if not len(v):
+                return None
+            return {"mean": float(np.mean(v)), "q10": float(np.quantile(v, 0.1)), "q90": float(np.quantile(v, 0.9))}
+
+        miss, margin = (np.concatenate(v) if v else [] for v in (miss, margin))
+        return {
+            "touchdowns": len(miss),
+            "miss_m": stats(miss),
+            "target_margin_m": stats(margin),
+            "off_stone_walks": len(last_miss),
+            "last_miss_m": stats(last_miss),
+            "last_target_margin_m": stats(last_margin),
+            "last_touchdown": stats(last_index),
+        }
+
     def success_rate(self, worlds=None) -> float:
         o = self.outcome if worlds is None else self.outcome[np.asarray(worlds)]
         return float(np.mean(o == SUCCESS)) if len(o) else float("nan")

@@ -124,3 +124,31 @@ def test_progress_counts_the_furthest_touchdown_on_a_foothold():
     p = result.progress([field] * 4)
     expected = (first[0] - cfg.start_x) / (cfg.goal_x - cfg.start_x)
     np.testing.assert_allclose(p, [1.0, expected, 0.0, 0.0])
+
+
+def test_landings_separate_the_controllers_touchdowns_and_the_one_that_ended_a_walk():
+    import numpy as np
+
+    from cassie_warp.planning.execute import OFF_STONE, SUCCESS, CrossingResult
+
+    cfg = StoneFieldCfg(rows=2, cols=1, density=1.0)
+    field = field_layout(cfg, 0, 0)
+    x, y, hx, _ = field.boxes[2]  # the first grid stone
+    edge = x - hx  # its near edge
+    warm = (0, 0.0, 0.0, 0.0, 0.0)  # skipped: a warm-up touchdown far from any controller target
+    tds = [
+        # Lands 0.03 m beside the stone's centre, then on the goal platform.
+        [warm, (1, x, y + 0.03, x, y), (0, cfg.goal_x + 0.2, 0.0, cfg.goal_x + 0.2, 0.0)],
+        # Aims 0.02 m inside the near edge and lands 0.05 m short of it, in the gap.
+        [warm, (1, edge - 0.03, y, edge + 0.02, y)],
+    ]
+    result = CrossingResult(np.array([SUCCESS, OFF_STONE]), tds)
+    out = result.landings([field] * 2, skip=1)
+    assert out["touchdowns"] == 3 and out["off_stone_walks"] == 1
+    np.testing.assert_allclose(out["miss_m"]["mean"], (0.03 + 0.0 + 0.05) / 3, atol=1e-9)
+    np.testing.assert_allclose(out["last_miss_m"]["mean"], 0.05, atol=1e-9)
+    np.testing.assert_allclose(out["last_target_margin_m"]["mean"], 0.02, atol=1e-9)
+    assert out["last_touchdown"]["mean"] == 1
+    # The first world alone: nothing ended off a stone; with nothing after the skip, no statistics.
+    assert result.landings([field] * 2, skip=1, worlds=[0])["last_miss_m"] is None
+    assert result.landings([field] * 2, skip=5)["miss_m"] is None
