@@ -166,17 +166,22 @@ class CrossingResult:
         after the first ``skip`` of each world (those whose targets the controller set), each one's
         miss of its target and its target's margin on the stones (signed: negative off them), and
         the same for the touchdown that ended each off-stone walk. Says whether walks end on
-        targets near edges or on landings that scatter."""
+        targets near edges or on landings that scatter. ``by_width`` bins the touchdowns by the
+        stance width their targets ask for (``target_widths``)."""
         worlds = range(len(self.outcome)) if worlds is None else np.asarray(worlds)
-        miss, margin, last_miss, last_margin, last_index = [], [], [], [], []
+        miss, margin, width, ended, last_miss, last_margin, last_index = [], [], [], [], [], [], []
         for w in worlds:
-            tds = np.array(self.touchdowns[w][skip:], dtype=np.float64).reshape(-1, 5)
+            tds = np.array(self.touchdowns[w], dtype=np.float64).reshape(-1, 5)
+            widths = target_widths(tds)[skip:]
+            tds = tds[skip:]
             if not len(tds):
                 continue
             m = np.linalg.norm(tds[:, 1:3] - tds[:, 3:5], axis=1)
             g = fields[w].footholds().margin(tds[:, 3:5])
             miss.append(m)
             margin.append(g)
+            width.append(widths)
+            ended.append(np.arange(len(tds)) == len(tds) - 1 if self.outcome[w] == OFF_STONE else np.zeros(len(tds), bool))
             if self.outcome[w] == OFF_STONE:
                 last_miss.append(m[-1])
                 last_margin.append(g[-1])
@@ -188,7 +193,18 @@ class CrossingResult:
                 return None
             return {"mean": float(np.mean(v)), "q10": float(np.quantile(v, 0.1)), "q90": float(np.quantile(v, 0.9))}
 
-        miss, margin = (np.concatenate(v) if v else [] for v in (miss, margin))
+        miss, margin, width, ended = (np.concatenate(v) if v else np.zeros(0) for v in (miss, margin, width, ended))
+        by_width = []
+        for lo, hi in zip((-np.inf, *WIDTH_BINS), (*WIDTH_BINS, np.inf)):
+            k = (width >= lo) & (width < hi)
+            by_width.append(
+                {
+                    "width_m": [None if np.isinf(lo) else lo, None if np.isinf(hi) else hi],
+                    "touchdowns": int(k.sum()),
+                    "ended_walk": int(ended[k].sum()),
+                    "miss_m": float(np.mean(miss[k])) if k.any() else None,
+                }
+            )
         return {
             "touchdowns": len(miss),
             "miss_m": stats(miss),
@@ -197,11 +213,30 @@ class CrossingResult:
             "last_miss_m": stats(last_miss),
             "last_target_margin_m": stats(last_margin),
             "last_touchdown": stats(last_index),
+            "by_width": by_width,
         }
 
     def success_rate(self, worlds=None) -> float:
         o = self.outcome if worlds is None else self.outcome[np.asarray(worlds)]
         return float(np.mean(o == SUCCESS)) if len(o) else float("nan")
+
+
+WIDTH_BINS = (0.3, 0.4, 0.5, 0.6)
+"""Edges [m] of the stance-width bins of ``CrossingResult.landings``."""
+
+
+def target_widths(tds: np.ndarray) -> np.ndarray:
+    """(T,) for a world's touchdown log (T, 5): how far across the field (+y, the fields run
+    along +x) each touchdown's target lies from the other foot's latest target, positive on the
+    touchdown foot's own side (foot 0 the left); NaN before the other foot has touched down."""
+    out = np.full(len(tds), np.nan)
+    latest = {}
+    for i, (foot, *_, ty) in enumerate(tds):
+        other = latest.get(1 - int(foot))
+        if other is not None:
+            out[i] = (1.0 if int(foot) == 0 else -1.0) * (ty - other)
+        latest[int(foot)] = ty
+    return out
 
 
 class StatusLine:

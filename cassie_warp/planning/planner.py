@@ -95,6 +95,9 @@ class PlannerCfg:
     min_width: float | None = 0.1
     """Least lateral distance [m] from the other foot's landing to a step's, each foot on its own
     side of the heading (alternate plans): the legs never cross. None: no limit."""
+    max_width: float | None = None
+    """Largest lateral distance [m] from the other foot's landing to a step's (alternate plans):
+    wide stances are where the policy's landings scatter most (docs/planning.md). None: no limit."""
     aim_off: bool = False
     """Aim each step off by the miss model's predicted miss: a step lands at its target plus
     that miss, and its margin test takes the predicted error scaled by the miss model's ratio
@@ -116,6 +119,8 @@ class PlannerCfg:
             raise ValueError(f"max_change must be positive or None, got {self.max_change}")
         if self.min_width is not None and self.min_width < 0:
             raise ValueError(f"min_width must be non-negative or None, got {self.min_width}")
+        if self.max_width is not None and not self.max_width > (self.min_width or 0.0):
+            raise ValueError(f"max_width must exceed min_width, got {self.max_width} (min_width {self.min_width})")
         if self.margin_resolution is not None and self.margin_resolution <= 0:
             raise ValueError(f"margin_resolution must be positive or None, got {self.margin_resolution}")
 
@@ -150,10 +155,10 @@ def first_step_cells(state: TouchdownState, footholds: Footholds, model: StepMod
     if cfg.max_length is not None:
         reach &= g.cell_commands()[:, 0] <= cfg.max_length
     other = state.other_landing()
-    if cfg.other_foot == "alternate" and other is not None and cfg.min_width is not None:
+    if cfg.other_foot == "alternate" and other is not None:
         other = np.asarray(other, dtype=np.float64)
         side = _side(np.asarray(state.stance_xy) - other, state.heading)
-        reach &= side * _lateral(land - other, state.heading) >= cfg.min_width
+        reach &= within_width(side * _lateral(land - other, state.heading), cfg)
     safe = reach & (room + cfg.safety < footholds.margin(land))
     if cfg.other_foot == "same_command" and other is not None:
         safe &= err + cfg.safety < footholds.margin(np.asarray(state.other_xy) + offsets)
@@ -176,6 +181,17 @@ def _landings(model: StepModel, states: np.ndarray, origins: np.ndarray, offsets
 def _lateral(d: np.ndarray, heading: float) -> np.ndarray:
     """Components of offsets (..., 2) along the heading frame's left axis."""
     return d[..., 1] * np.cos(heading) - d[..., 0] * np.sin(heading)
+
+
+def within_width(width: np.ndarray, cfg: PlannerCfg) -> np.ndarray:
+    """Whether lateral distances from the other foot, positive on the moving foot's own side, lie
+    within the configured ``min_width`` and ``max_width``."""
+    ok = np.ones(np.shape(width), dtype=bool)
+    if cfg.min_width is not None:
+        ok &= width >= cfg.min_width
+    if cfg.max_width is not None:
+        ok &= width <= cfg.max_width
+    return ok
 
 
 def _side(d: np.ndarray, heading: float) -> float:
@@ -229,8 +245,8 @@ def search(
         if rule == "same_command":
             other = feet[:, None, 2:] + offsets[None]
             ok[ok] = err[ok] + cfg.safety < margins.margin(other[ok])
-        if rule == "alternate" and cfg.min_width is not None:
-            ok &= side * _lateral(land - feet[:, None, 2:], state.heading) >= cfg.min_width
+        if rule == "alternate":
+            ok &= within_width(side * _lateral(land - feet[:, None, 2:], state.heading), cfg)
             side = -side
         parent, cell = np.nonzero(ok)
         if len(parent) == 0:

@@ -152,3 +152,24 @@ def test_landings_separate_the_controllers_touchdowns_and_the_one_that_ended_a_w
     # The first world alone: nothing ended off a stone; with nothing after the skip, no statistics.
     assert result.landings([field] * 2, skip=1, worlds=[0])["last_miss_m"] is None
     assert result.landings([field] * 2, skip=5)["miss_m"] is None
+
+
+def test_landings_bin_touchdowns_by_the_stance_width_their_targets_ask_for():
+    import numpy as np
+
+    from cassie_warp.planning.execute import OFF_STONE, SUCCESS, CrossingResult, target_widths
+
+    # Left (0) and right (1) alternate; the last right target lies 0.65 m right of the left one.
+    tds = np.array([(0, 0, 0.2, 0, 0.2), (1, 0, -0.2, 0, -0.2), (0, 0, 0.25, 0, 0.25), (1, 0, -0.35, 0, -0.4)])
+    np.testing.assert_allclose(target_widths(tds), [np.nan, 0.4, 0.45, 0.65], atol=1e-12)
+    # A foot touching down twice in a row is measured against the other foot's latest target.
+    np.testing.assert_allclose(target_widths(tds[[0, 1, 1]]), [np.nan, 0.4, 0.4], atol=1e-12)
+    field = field_layout(StoneFieldCfg(rows=2, cols=1, density=1.0), 0, 0)
+    result = CrossingResult(np.array([OFF_STONE, SUCCESS]), [tds.tolist(), tds[:3].tolist()])
+    bins = {tuple(b["width_m"]): b for b in result.landings([field] * 2, skip=1)["by_width"]}
+    assert sum(b["touchdowns"] for b in bins.values()) == 5
+    assert bins[(0.4, 0.5)]["touchdowns"] == 4 and bins[(0.4, 0.5)]["ended_walk"] == 0
+    wide = bins[(0.6, None)]
+    assert (wide["touchdowns"], wide["ended_walk"]) == (1, 1)
+    np.testing.assert_allclose(wide["miss_m"], 0.05, atol=1e-12)
+    assert bins[(None, 0.3)]["miss_m"] is None

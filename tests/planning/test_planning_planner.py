@@ -220,6 +220,28 @@ def test_alternate_steps_keep_each_foot_on_its_own_side():
         prev[foot] = target
 
 
+def test_a_width_limit_keeps_stances_narrow_along_the_plan():
+    from cassie_warp.planning.planner import first_step_cells
+
+    lf, rf = np.array([0.0, 0.1]), np.array([0.0, -0.1])
+    fh = Footholds([[1.0, 0.0, 2.0, 2.0]])
+    cfg = replace(CFG, threshold=1.0, other_foot="alternate", min_width=0.1, max_width=0.3)
+    wide = replace(cfg, max_width=None)
+    state = TouchdownState(toy_state(EASY), lf, other_xy=rf)
+    _, land, reach, _ = first_step_cells(state, fh, toy(), cfg)
+    assert reach.any() and np.all(land[reach, 1] - rf[1] <= 0.3 + 1e-9)
+    _, land_wide, reach_wide, _ = first_step_cells(state, fh, toy(), wide)
+    assert np.any(land_wide[reach_wide, 1] - rf[1] > 0.35)
+    result = search(state, [1.4, 0.0], fh, LinearToyModel(GridSpec()), replace(cfg, threshold=0.125, goal_radius=0.2))
+    prev = {0: lf, 1: rf}
+    for target, foot in zip(result.targets, result.feet):
+        width = (1 if foot == 0 else -1) * (target[1] - prev[1 - foot][1])
+        assert 0.1 - 1e-9 <= width <= 0.3 + 1e-9
+        prev[foot] = target
+    with pytest.raises(ValueError, match="max_width"):
+        replace(cfg, max_width=0.05).validate()
+
+
 class ConcaveModel:
     """Errors growing as the square root of the step, so that of two plans with the same total a
     short and a long step cost less than two equal steps; after a step over 0.5 m every error is
