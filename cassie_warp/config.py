@@ -62,7 +62,8 @@ class CommandCfg:
     step_length: tuple[float, float] = (0.0, 0.8)
     """Range of the command's length L [m]."""
     step_angle: tuple[float, float] = (-math.pi, math.pi)
-    """Range of the command's direction theta [rad], positive to the left of the heading."""
+    """Range of the command's direction theta [rad], positive to the left of the heading; also the
+    directions disc_increment may move a command to (a narrower range keeps its walks forward)."""
     swing_ratio: tuple[float, float] = (0.45, 0.6)
     """Range of the swing-to-stance ratio (fraction of the cycle a leg swings)."""
     gamma: tuple[float, float] = (0.9, 1.3)

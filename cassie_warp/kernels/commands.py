@@ -139,7 +139,8 @@ def increment_command(previous: wp.vec2, half_width: wp.vec2, rng: wp.uint32, p:
 def disc_increment_command(previous: wp.vec2, radius: float, rng: wp.uint32, p: CommandParams):
     """The previous command's point (heading frame) moved by a draw uniform in a disc of
     ``radius`` metres, back in polar form with L clipped to its range, and the advanced random
-    state; as in ``increment_command``, a move under ``min_increment`` metres is redrawn."""
+    state; as in ``increment_command``, a move under ``min_increment`` metres is redrawn, and so is
+    one whose direction leaves the range of theta (after 16 draws, the last with theta clipped)."""
     start = command_point(previous)
     best = previous
     found = int(0)
@@ -153,8 +154,11 @@ def disc_increment_command(previous: wp.vec2, radius: float, rng: wp.uint32, p: 
             if length > 1e-6:
                 angle = wp.atan2(point[1], point[0])
             best = wp.vec2(wp.clamp(length, p.length_lo, p.length_hi), angle)
-            if wp.length(command_point(best) - start) >= p.min_increment:
+            inside = angle >= p.angle_lo and angle <= p.angle_hi
+            if inside and wp.length(command_point(best) - start) >= p.min_increment:
                 found = 1
+    if found == 0:
+        best = wp.vec2(best[0], wp.clamp(best[1], p.angle_lo, p.angle_hi))
     return best, rng
 
 

@@ -57,12 +57,13 @@ def _draw_increments(
     command_out[i] = command
 
 
-def _draws(previous, size, disc, length=(0.0, 0.8), min_increment=0.01):
+def _draws(previous, size, disc, length=(0.0, 0.8), min_increment=0.01, angle=(-math.pi, math.pi)):
     from cassie_warp.config import EnvCfg
     from cassie_warp.params import command_params
 
     cfg = EnvCfg()
     cfg.commands.step_length, cfg.commands.min_increment = length, min_increment
+    cfg.commands.step_angle = angle
     prev = wp.array(np.asarray(previous, dtype=np.float32), dtype=wp.vec2)
     out = wp.zeros(len(previous), dtype=wp.vec2)
     wp.launch(_draw_increments, dim=len(previous), inputs=[command_params(cfg), prev, wp.vec2(*size), int(disc)], outputs=[out])
@@ -95,6 +96,24 @@ def test_disc_increment_clips_the_length_and_keeps_the_direction_of_a_zero_step(
     # A command of length 0 keeps a direction when the draw lands on it.
     same = _draws(np.tile([0.0, 1.0], (4, 1)), (0.0, 0.0), disc=True, min_increment=0.0)
     assert np.allclose(same, [[0.0, 1.0]] * 4, atol=1e-6)
+
+
+def test_disc_increment_keeps_commands_within_the_range_of_directions():
+    n, sector = 4000, math.radians(60)
+    # From straight ahead, from the sector's edge and from a sideways command outside it, where
+    # a draw that finds no direction inside the sector in 16 tries has its direction clipped.
+    for start, within in (([0.4, 0.0], 1.0), ([0.3, sector], 1.0), ([0.3, math.pi / 2], 0.95)):
+        new = _draws(np.tile(start, (n, 1)), (0.3, 0.0), disc=True, angle=(-sector, sector))
+        assert np.all(np.abs(new[:, 1]) <= sector + 1e-6)
+        moved = np.linalg.norm(_points(new) - _points(np.tile(start, (n, 1))), axis=1)
+        assert np.mean(moved <= 0.3 + 1e-5) >= within
+    # Inside the sector the draws still spread over it: some turn by more than 30 degrees.
+    new = _draws(np.tile([0.4, 0.0], (n, 1)), (0.3, 0.0), disc=True, angle=(-sector, sector))
+    assert (np.abs(new[:, 1]) > math.radians(30)).mean() > 0.05
+    # The full range draws backward steps from a short forward one; the sector never does.
+    short = np.tile([0.1, 0.0], (n, 1))
+    assert (np.abs(_draws(short, (0.3, 0.0), disc=True)[:, 1]) > math.pi / 2).mean() > 0.2
+    assert np.all(np.abs(_draws(short, (0.3, 0.0), disc=True, angle=(-sector, sector))[:, 1]) <= sector + 1e-6)
 
 
 def test_polar_increment_stays_within_its_half_widths():
