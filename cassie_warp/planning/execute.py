@@ -169,22 +169,18 @@ class CrossingResult:
         targets near edges or on landings that scatter. ``by_width`` bins the touchdowns by the
         stance width their targets ask for (``target_widths``)."""
         worlds = range(len(self.outcome)) if worlds is None else np.asarray(worlds)
-        miss, margin, width, ended, last_miss, last_margin, last_index = [], [], [], [], [], [], []
+        miss, margin, width, ended, last_index = [], [], [], [], []
         for w in worlds:
             tds = np.array(self.touchdowns[w], dtype=np.float64).reshape(-1, 5)
             widths = target_widths(tds)[skip:]
             tds = tds[skip:]
             if not len(tds):
                 continue
-            m = np.linalg.norm(tds[:, 1:3] - tds[:, 3:5], axis=1)
-            g = fields[w].footholds().margin(tds[:, 3:5])
-            miss.append(m)
-            margin.append(g)
+            miss.append(np.linalg.norm(tds[:, 1:3] - tds[:, 3:5], axis=1))
+            margin.append(fields[w].footholds().margin(tds[:, 3:5]))
             width.append(widths)
-            ended.append(np.arange(len(tds)) == len(tds) - 1 if self.outcome[w] == OFF_STONE else np.zeros(len(tds), bool))
+            ended.append((np.arange(len(tds)) == len(tds) - 1) & (self.outcome[w] == OFF_STONE))
             if self.outcome[w] == OFF_STONE:
-                last_miss.append(m[-1])
-                last_margin.append(g[-1])
                 last_index.append(len(tds))
 
         def stats(v):
@@ -193,7 +189,8 @@ class CrossingResult:
                 return None
             return {"mean": float(np.mean(v)), "q10": float(np.quantile(v, 0.1)), "q90": float(np.quantile(v, 0.9))}
 
-        miss, margin, width, ended = (np.concatenate(v) if v else np.zeros(0) for v in (miss, margin, width, ended))
+        miss, margin, width = (np.concatenate(v) if v else np.zeros(0) for v in (miss, margin, width))
+        ended = np.concatenate(ended) if ended else np.zeros(0, dtype=bool)
         by_width = []
         for lo, hi in zip((-np.inf, *WIDTH_BINS), (*WIDTH_BINS, np.inf)):
             k = (width >= lo) & (width < hi)
@@ -209,9 +206,9 @@ class CrossingResult:
             "touchdowns": len(miss),
             "miss_m": stats(miss),
             "target_margin_m": stats(margin),
-            "off_stone_walks": len(last_miss),
-            "last_miss_m": stats(last_miss),
-            "last_target_margin_m": stats(last_margin),
+            "off_stone_walks": int(ended.sum()),
+            "last_miss_m": stats(miss[ended]),
+            "last_target_margin_m": stats(margin[ended]),
             "last_touchdown": stats(last_index),
             "by_width": by_width,
         }
