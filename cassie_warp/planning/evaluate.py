@@ -1,8 +1,11 @@
 """The planning evaluation: stepping-stone crossings per controller, density and gap width, and the
 chained model's 2/3-step reachable sets against simulation.
 
-Writes ``metrics.json``, ``table.md`` (the table docs/planning.md shows), ``success_vs_gap.png``
-and ``field_example.png`` (a moderate field with the planner's first plan and its touchdowns).
+Writes ``metrics.json``, ``table.md`` (the table docs/planning.md shows), ``success_vs_gap.png``,
+``field_example.png`` (a moderate field with the planner's first plan and its touchdowns) and
+``touchdowns.npz``: per controller, density and gap (key ``<controller>_d<density>_g<gap>``) every
+touchdown as rows (world, foot, x, y, target x, target y), and under ``<key>_outcome`` each
+world's outcome (``execute.OUTCOMES``), for analyses the metrics do not make.
 ``metrics.json`` and ``table.md`` are rewritten after every crossing run (``"complete": false``
 until the end), so a run stopped part-way keeps the conditions it finished.
 """
@@ -114,7 +117,7 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
     )
     if model.state_model is None:
         cfg.planner.max_steps = 1
-    rows, example = [], None
+    rows, example, logs = [], None, {}
 
     def write(reach=None, complete=False) -> dict:
         metrics = {
@@ -155,6 +158,9 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
                 # A controller's first command is issued at the touchdown after the warm-up and
                 # aims at that foot's next one, two touchdowns later.
                 row["landings"] = result.landings(fields, cfg.crossing.warmup_touchdowns + 2, worlds)
+                key = f"{name}_d{d:g}_g{gap:g}"
+                logs[key] = touchdown_rows(result, worlds)
+                logs[f"{key}_outcome"] = o.astype(np.int8)
                 if name == "planner":
                     row["no_path_touchdowns"] = ctl.no_path
                 rows.append(row)
@@ -162,6 +168,7 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
                     w = int(worlds[0])
                     example = (fields[w], result.touchdowns[w], ctl.plans.get(w, []))
             write()
+            write_touchdowns(out / "touchdowns.npz", logs)
     if example is None and "planner" in cfg.controllers:
         print("the moderate condition is not among the densities and gaps: no field figure")
     figs = {"success_vs_gap.png": success_figure(rows, cfg.densities, cfg.controllers)}
@@ -185,6 +192,26 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
         )
         reach = reach_iou(model, reach_cfg, StatusLine("planning: reachability IoU", cfg.quiet))
     return write(reach, complete=True)
+
+
+def touchdown_rows(result, worlds) -> np.ndarray:
+    """(T, 6) float32 rows (world, foot, x, y, target x, target y) of ``worlds``' touchdowns, world
+    indices counted within ``worlds``."""
+    parts = [
+        np.column_stack([np.full(len(t), i), np.asarray(t, dtype=np.float64).reshape(-1, 5)])
+        for i, t in enumerate(result.touchdowns[w] for w in worlds)
+    ]
+    return np.concatenate(parts).astype(np.float32) if parts else np.zeros((0, 6), np.float32)
+
+
+def write_touchdowns(path: Path, logs: dict) -> None:
+    from cassie_warp.rl import atomic_write_bytes
+
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **logs)
+
+    atomic_write_bytes(path, write)
 
 
 def moderate_success(rows, moderate) -> dict:

@@ -166,19 +166,29 @@ class CrossingResult:
         after the first ``skip`` of each world (those whose targets the controller set), each one's
         miss of its target and its target's margin on the stones (signed: negative off them), and
         the same for the touchdown that ended each off-stone walk. Says whether walks end on
-        targets near edges or on landings that scatter. ``by_width`` bins the touchdowns by the
-        stance width their targets ask for (``target_widths``)."""
+        targets near edges or on landings that scatter. ``by_width``, ``by_length``, ``by_change``
+        and ``by_previous_margin`` bin the touchdowns by the stance width their targets ask for
+        (``target_widths``), by their stride (``step_offsets``), by how far that stride moved from
+        the previous touchdown's (``command_changes``) and by how far inside a stone's edge the
+        touchdown before landed (the foot it pushes off from)."""
         worlds = range(len(self.outcome)) if worlds is None else np.asarray(worlds)
-        miss, margin, width, ended, last_index = [], [], [], [], []
+        miss, margin, width, length, change, previous, ended, last_index = [], [], [], [], [], [], [], []
         for w in worlds:
             tds = np.array(self.touchdowns[w], dtype=np.float64).reshape(-1, 5)
             widths = target_widths(tds)[skip:]
+            lengths = np.linalg.norm(step_offsets(tds), axis=1)[skip:]
+            changes = command_changes(tds)[skip:]
+            landed = fields[w].footholds().margin(tds[:, 1:3]) if len(tds) else np.zeros(0)
+            before = np.concatenate([[np.nan], landed[:-1]])[skip:]
             tds = tds[skip:]
             if not len(tds):
                 continue
             miss.append(np.linalg.norm(tds[:, 1:3] - tds[:, 3:5], axis=1))
             margin.append(fields[w].footholds().margin(tds[:, 3:5]))
             width.append(widths)
+            length.append(lengths)
+            change.append(changes)
+            previous.append(before)
             ended.append((np.arange(len(tds)) == len(tds) - 1) & (self.outcome[w] == OFF_STONE))
             if self.outcome[w] == OFF_STONE:
                 last_index.append(len(tds))
@@ -189,19 +199,25 @@ class CrossingResult:
                 return None
             return {"mean": float(np.mean(v)), "q10": float(np.quantile(v, 0.1)), "q90": float(np.quantile(v, 0.9))}
 
-        miss, margin, width = (np.concatenate(v) if v else np.zeros(0) for v in (miss, margin, width))
+        miss, margin, width, length, change, previous = (
+            np.concatenate(v) if v else np.zeros(0) for v in (miss, margin, width, length, change, previous)
+        )
         ended = np.concatenate(ended) if ended else np.zeros(0, dtype=bool)
-        by_width = []
-        for lo, hi in zip((-np.inf, *WIDTH_BINS), (*WIDTH_BINS, np.inf)):
-            k = (width >= lo) & (width < hi)
-            by_width.append(
-                {
-                    "width_m": [None if np.isinf(lo) else lo, None if np.isinf(hi) else hi],
-                    "touchdowns": int(k.sum()),
-                    "ended_walk": int(ended[k].sum()),
-                    "miss_m": float(np.mean(miss[k])) if k.any() else None,
-                }
-            )
+
+        def binned(values, edges, key):
+            out = []
+            for lo, hi in zip((-np.inf, *edges), (*edges, np.inf)):
+                k = (values >= lo) & (values < hi)
+                out.append(
+                    {
+                        key: [None if np.isinf(lo) else lo, None if np.isinf(hi) else hi],
+                        "touchdowns": int(k.sum()),
+                        "ended_walk": int(ended[k].sum()),
+                        "miss_m": float(np.mean(miss[k])) if k.any() else None,
+                    }
+                )
+            return out
+
         return {
             "touchdowns": len(miss),
             "miss_m": stats(miss),
@@ -210,7 +226,10 @@ class CrossingResult:
             "last_miss_m": stats(miss[ended]),
             "last_target_margin_m": stats(margin[ended]),
             "last_touchdown": stats(last_index),
-            "by_width": by_width,
+            "by_width": binned(width, WIDTH_BINS, "width_m"),
+            "by_length": binned(length, LENGTH_BINS, "length_m"),
+            "by_change": binned(change, CHANGE_BINS, "change_m"),
+            "by_previous_margin": binned(previous, PREVIOUS_MARGIN_BINS, "previous_margin_m"),
         }
 
     def success_rate(self, worlds=None) -> float:
@@ -220,6 +239,34 @@ class CrossingResult:
 
 WIDTH_BINS = (0.3, 0.4, 0.5, 0.6)
 """Edges [m] of the stance-width bins of ``CrossingResult.landings``."""
+LENGTH_BINS = (0.3, 0.5, 0.7)
+"""Edges [m] of its stride bins."""
+CHANGE_BINS = (0.1, 0.2, 0.3)
+"""Edges [m] of its command-change bins."""
+PREVIOUS_MARGIN_BINS = (0.03, 0.06, 0.09)
+"""Edges [m] of its bins of the previous landing's margin on the stones."""
+
+
+def step_offsets(tds: np.ndarray) -> np.ndarray:
+    """(T, 2) for a world's touchdown log (T, 5): each touchdown's target less where the same foot
+    last touched down, the stride it was commanded (world frame); NaN for each foot's first."""
+    out = np.full((len(tds), 2), np.nan)
+    latest = {}
+    for i, (foot, x, y, tx, ty) in enumerate(tds):
+        prev = latest.get(int(foot))
+        if prev is not None:
+            out[i] = (tx - prev[0], ty - prev[1])
+        latest[int(foot)] = (x, y)
+    return out
+
+
+def command_changes(tds: np.ndarray) -> np.ndarray:
+    """(T,) how far [m] each touchdown's commanded stride (``step_offsets``) lies from the one
+    before it, the change the policy saw at that touchdown's command; NaN where either is unknown."""
+    s = step_offsets(tds)
+    out = np.full(len(tds), np.nan)
+    out[1:] = np.linalg.norm(s[1:] - s[:-1], axis=1)
+    return out
 
 
 def target_widths(tds: np.ndarray) -> np.ndarray:

@@ -173,3 +173,43 @@ def test_landings_bin_touchdowns_by_the_stance_width_their_targets_ask_for():
     assert (wide["touchdowns"], wide["ended_walk"]) == (1, 1)
     np.testing.assert_allclose(wide["miss_m"], 0.05, atol=1e-12)
     assert bins[(None, 0.3)]["miss_m"] is None
+
+
+def test_landings_bin_touchdowns_by_their_stride_and_its_change():
+    import numpy as np
+
+    from cassie_warp.planning.execute import OFF_STONE, CrossingResult, command_changes, step_offsets
+
+    # Left (0) and right (1) alternate; each target is measured from that foot's last landing,
+    # which misses its own target (the right foot lands 0.05 m short at x = 0.35).
+    tds = np.array(
+        [
+            (0, 0.0, 0.2, 0.0, 0.2),
+            (1, 0.0, -0.2, 0.0, -0.2),
+            (0, 0.4, 0.2, 0.4, 0.2),
+            (1, 0.35, -0.2, 0.4, -0.2),
+            (0, 1.2, 0.2, 1.2, 0.2),
+        ]
+    )
+    off = step_offsets(tds)
+    assert np.isnan(off[:2]).all()
+    np.testing.assert_allclose(off[2:], [(0.4, 0.0), (0.4, 0.0), (0.8, 0.0)], atol=1e-12)
+    ch = command_changes(tds)
+    assert np.isnan(ch[:3]).all()
+    np.testing.assert_allclose(ch[3:], [0.0, 0.4], atol=1e-12)
+    field = field_layout(StoneFieldCfg(rows=2, cols=1, density=1.0), 0, 0)
+    out = CrossingResult(np.array([OFF_STONE]), [tds.tolist()]).landings([field], skip=2)
+    lengths = {tuple(b["length_m"]): b for b in out["by_length"]}
+    assert lengths[(0.3, 0.5)]["touchdowns"] == 2 and lengths[(0.3, 0.5)]["ended_walk"] == 0
+    np.testing.assert_allclose(lengths[(0.3, 0.5)]["miss_m"], 0.025, atol=1e-12)
+    assert (lengths[(0.7, None)]["touchdowns"], lengths[(0.7, None)]["ended_walk"]) == (1, 1)
+    changes = {tuple(b["change_m"]): b for b in out["by_change"]}
+    # The first controller touchdown has no earlier stride to compare with: in no bin.
+    assert sum(b["touchdowns"] for b in changes.values()) == 2
+    assert changes[(None, 0.1)]["touchdowns"] == 1 and changes[(0.3, None)]["ended_walk"] == 1
+    # Each touchdown after the skip is binned by the landing before it, whose margin the field sets.
+    before = field.footholds().margin(tds[1:4, 1:3])
+    prev = {tuple(b["previous_margin_m"]): b for b in out["by_previous_margin"]}
+    assert sum(b["touchdowns"] for b in prev.values()) == 3
+    last = next(b for (lo, hi), b in prev.items() if (lo is None or before[-1] >= lo) and (hi is None or before[-1] < hi))
+    assert last["ended_walk"] == 1

@@ -105,3 +105,13 @@ def test_planning_pipeline(tiny_checkpoint, tmp_path, capsys):
     assert set(metrics["reachability_iou"]) == {"1_step", "2_step", "3_step"}
     for name in ("table.md", "success_vs_gap.png", "field_example.png"):
         assert (tmp_path / "eval" / name).is_file()
+    # The touchdown log holds what the metrics summarise: the same count after each warm-up.
+    logs = np.load(tmp_path / "eval" / "touchdowns.npz")
+    for r in metrics["rows"]:
+        key = f"{r['controller']}_d0.8_g0.1"
+        rows, outcome = logs[key], logs[f"{key}_outcome"]
+        assert rows.shape[1] == 6 and set(np.unique(rows[:, 0])) <= {0, 1} and outcome.shape == (2,)
+        skip = ev.crossing.warmup_touchdowns + 2
+        kept = sum(max(0, int((rows[:, 0] == w).sum()) - skip) for w in (0, 1))
+        assert kept == r["landings"]["touchdowns"]
+        np.testing.assert_allclose(np.mean(outcome == 1), r["success"])
