@@ -230,6 +230,17 @@ def atomic_write_bytes(path: str | os.PathLike, write) -> None:
             os.remove(tmp)
 
 
+def atomic_savez(path: str | os.PathLike, **arrays) -> None:
+    """``numpy.savez_compressed`` of ``arrays`` to ``path`` through ``atomic_write_bytes``."""
+    import numpy as np
+
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **arrays)
+
+    atomic_write_bytes(path, write)
+
+
 def atomic_write_json(path: str | os.PathLike, obj) -> None:
     text = jsonio.dumps(obj, indent=2)
     atomic_write_bytes(path, lambda tmp: Path(tmp).write_text(text))

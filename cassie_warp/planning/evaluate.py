@@ -101,6 +101,7 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
     from cassie_warp.planning.models import LearnedStepModel
     from cassie_warp.planning.plots import field_figure, success_figure
     from cassie_warp.policy import load_policy
+    from cassie_warp.rl import atomic_savez
 
     import torch
 
@@ -168,7 +169,7 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
                     w = int(worlds[0])
                     example = (fields[w], result.touchdowns[w], ctl.plans.get(w, []))
             write()
-            write_touchdowns(out / "touchdowns.npz", logs)
+            atomic_savez(out / "touchdowns.npz", **logs)
     if example is None and "planner" in cfg.controllers:
         print("the moderate condition is not among the densities and gaps: no field figure")
     figs = {"success_vs_gap.png": success_figure(rows, cfg.densities, cfg.controllers)}
@@ -202,16 +203,6 @@ def touchdown_rows(result, worlds) -> np.ndarray:
         for i, t in enumerate(result.touchdowns[w] for w in worlds)
     ]
     return np.concatenate(parts).astype(np.float32) if parts else np.zeros((0, 6), np.float32)
-
-
-def write_touchdowns(path: Path, logs: dict) -> None:
-    from cassie_warp.rl import atomic_write_bytes
-
-    def write(tmp):
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **logs)
-
-    atomic_write_bytes(path, write)
 
 
 def moderate_success(rows, moderate) -> dict:

@@ -178,13 +178,13 @@ class CrossingResult:
             widths = target_widths(tds)[skip:]
             lengths = np.linalg.norm(step_offsets(tds), axis=1)[skip:]
             changes = command_changes(tds)[skip:]
-            landed = fields[w].footholds().margin(tds[:, 1:3]) if len(tds) else np.zeros(0)
-            before = np.concatenate([[np.nan], landed[:-1]])[skip:]
+            footholds = fields[w].footholds()
+            before = np.concatenate([[np.nan], footholds.margin(tds[:-1, 1:3])])[skip:]
             tds = tds[skip:]
             if not len(tds):
                 continue
             miss.append(np.linalg.norm(tds[:, 1:3] - tds[:, 3:5], axis=1))
-            margin.append(fields[w].footholds().margin(tds[:, 3:5]))
+            margin.append(footholds.margin(tds[:, 3:5]))
             width.append(widths)
             length.append(lengths)
             change.append(changes)

@@ -190,14 +190,9 @@ def save_walker_states(data, path: str | Path) -> int:
     branch labels, for ``WalkerStates``: a few hundred bytes per state where a shard holds
     tens of kilobytes. Returns the number of states written."""
     from cassie_warp import jsonio
-    from cassie_warp.rl import atomic_write_bytes
+    from cassie_warp.rl import atomic_savez
 
     arrays = {k: data[k] for k in WALKER_KEYS if k in data.arrays}
     meta = {"grid": data.grid.to_dict(), "collection": data.meta.get("collection"), "states": len(data)}
-
-    def write(tmp):
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, meta=np.array(jsonio.dumps(meta)), **arrays)
-
-    atomic_write_bytes(path, write)
+    atomic_savez(path, meta=np.array(jsonio.dumps(meta)), **arrays)
     return len(data)

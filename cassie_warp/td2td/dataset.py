@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from cassie_warp import jsonio
-from cassie_warp.rl import atomic_write_bytes, atomic_write_json
+from cassie_warp.rl import atomic_savez, atomic_write_json
 from cassie_warp.td2td.grid import GridSpec
 
 MANIFEST = "manifest.json"
@@ -51,11 +51,7 @@ def shard_name(index: int) -> str:
 
 
 def write_shard(path: str | os.PathLike, arrays: dict[str, np.ndarray], meta: dict) -> None:
-    def write(tmp):
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, meta=np.array(jsonio.dumps(meta)), **arrays)
-
-    atomic_write_bytes(path, write)
+    atomic_savez(path, meta=np.array(jsonio.dumps(meta)), **arrays)
 
 
 def read_shard(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict]:

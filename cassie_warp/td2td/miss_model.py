@@ -57,17 +57,13 @@ class MissModel:
     def save(self, path: str | os.PathLike) -> None:
         import json
 
-        from cassie_warp.rl import atomic_write_bytes
+        from cassie_warp.rl import atomic_savez
 
-        def write(tmp):
-            with open(tmp, "wb") as f:
-                np.savez_compressed(
-                    f, format=np.array(FORMAT), grid=np.array(json.dumps(self.grid.to_dict())), mean=self.mean,
-                    std=self.std, weights=self.weights.astype(np.float32), spread=self.spread, ratio=self.ratio,
-                    info=np.array(json.dumps(self.info)),
-                )  # fmt: skip
-
-        atomic_write_bytes(path, write)
+        atomic_savez(
+            path, format=np.array(FORMAT), grid=np.array(json.dumps(self.grid.to_dict())), mean=self.mean,
+            std=self.std, weights=self.weights.astype(np.float32), spread=self.spread, ratio=self.ratio,
+            info=np.array(json.dumps(self.info)),
+        )  # fmt: skip
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> MissModel:
