@@ -1,0 +1,77 @@
+"""Off-stone touchdowns of a crossing evaluation with every landing's miss scaled down.
+
+Reads an evaluation folder of ``tasks/plan.py evaluate`` (its ``metrics.json`` and
+``touchdowns.npz``), rebuilds each world's field and reports, per controller and condition, the
+share of aimed touchdowns that would land off the stones at target + s * miss and the crossing
+that rate gives over the crossed walks' touchdowns (cassie_warp.planning.miss_scaling): how much
+more precise the landings must be, with the same aims, for a share of crossings.
+
+    python tools/miss_scaling.py --run docs/planning/stepping/sector/6646_landings_seed0
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from cassie_warp import cli  # noqa: E402
+
+
+@dataclass
+class Args:
+    run: Path
+    """Evaluation folder holding metrics.json and touchdowns.npz."""
+    scales: tuple[float, ...] = (1.0, 0.75, 0.5, 0.35, 0.25)
+    """Factors applied to every landing's miss of its target (1: as walked)."""
+    out: Path | None = None
+    """JSON written (default: miss_scaling.json in --run)."""
+    verbose: bool = False
+    """Also print the libraries' messages."""
+
+
+def main(args: Args) -> dict:
+    from cassie_warp.planning.evaluate import condition_seed
+    from cassie_warp.planning.miss_scaling import scaled_misses
+    from cassie_warp.planning.stones import StoneFieldCfg, field_layout
+    from cassie_warp.rl import atomic_write_json
+
+    metrics_path, log_path = args.run / "metrics.json", args.run / "touchdowns.npz"
+    for p in (metrics_path, log_path):
+        if not p.is_file():
+            cli.fail(f"{p} not found (a tasks/plan.py evaluate folder that wrote a touchdown log)")
+    if any(not s >= 0 for s in args.scales):
+        cli.fail(f"--scales must be non-negative, got {args.scales}")
+    config = json.loads(metrics_path.read_text())["config"]
+    stones = StoneFieldCfg(**config["stones"])
+    skip = int(config["crossing"]["warmup_touchdowns"]) + 2
+    log = np.load(log_path)
+    report = {"run": str(args.run), "skip": skip, "conditions": {}}
+    for key in sorted(k for k in log.files if not k.endswith("_outcome")):
+        name, d, g = key.rsplit("_", 2)
+        density, gap = float(d[1:]), float(g[1:])
+        outcome = log[f"{key}_outcome"]
+        cfg = replace(stones, density=density, gap=gap)
+        fields = [field_layout(cfg, condition_seed(config["seed"], density, gap), w) for w in range(len(outcome))]
+        rows = scaled_misses(log[key], outcome, fields, args.scales, skip)
+        report["conditions"][key] = rows
+        print(f"{name}, density {density:g}, gap {gap:g} m: {int(np.sum(outcome == 1))} of {len(outcome)} crossed")
+        print("| miss scale | mean miss | off a stone | crossing estimate |\n|---|---|---|---|")
+        for r in rows:
+            est = "-" if r["crossing_estimate"] is None else f"{100 * r['crossing_estimate']:.0f} %"
+            miss = "-" if r["miss_m"] is None else f"{r['miss_m']:.3f} m"
+            print(f"| {r['scale']:g} | {miss} | {r['off_stone']} of {r['touchdowns']} ({100 * r['off_stone_rate']:.1f} %) | {est} |")
+    out = args.out or args.run / "miss_scaling.json"
+    atomic_write_json(out, report)
+    print(f"wrote {out}")
+    return report
+
+
+if __name__ == "__main__":
+    cli.run(lambda: main(cli.parse(Args)))
