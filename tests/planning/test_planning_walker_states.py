@@ -153,3 +153,20 @@ def test_the_fine_tunes_map_loads_with_its_own_walkers_as_the_planner_loads_them
     area = (errors < 0.15).sum(1).mean() * GRID.cell_area
     recorded = json.loads(STEPPING_EVAL.read_text())
     assert area == pytest.approx(recorded["reachable_area_pred_m2"], abs=0.05)
+
+
+STEPPING_6646 = ASSETS / "stepping_6646"
+
+
+@pytest.mark.skipif(not (STEPPING_6646 / "td2td_model.pt").is_file(), reason="no committed map of 6646")
+def test_a_packaged_map_carries_its_collection_and_evaluation():
+    model = LearnedStepModel.load(str(STEPPING_6646 / "td2td_model.pt"), walker_states=str(STEPPING_6646 / "walker_states.npz"))
+    record = json.loads((STEPPING_6646 / "td2td_model.json").read_text())
+    collection, evaluation = record["collection"], record["evaluation"]
+    assert collection["config"]["walker_change"] > 0 and len(collection["policy"]["sha256"]) == 64
+    walkers = model.state_model.obs
+    assert len(walkers) == record["walker_states"] == collection["totals"]["states"] == sum(record["model"]["states"].values())
+    errors = model.errors(walkers)
+    assert np.isfinite(errors).all() and errors.min() >= -0.05
+    area = (errors < evaluation["threshold_m"]).sum(1).mean() * GRID.cell_area
+    assert area == pytest.approx(evaluation["reachable_area_pred_m2"], abs=0.05)
