@@ -163,7 +163,7 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
                 logs[key] = touchdown_rows(result, worlds)
                 logs[f"{key}_outcome"] = o.astype(np.int8)
                 if name == "planner":
-                    row["no_path_touchdowns"] = ctl.no_path
+                    row["no_path_touchdowns"] = sum(ctl.no_path.get(int(w), 0) for w in worlds)
                 rows.append(row)
                 if name == "planner" and (d, gap) == tuple(cfg.moderate) and example is None:
                     w = int(worlds[0])

@@ -127,13 +127,14 @@ class PlannerController:
         self.model, self.cfg = model, cfg or PlannerCfg()
         self.greedy = GreedyController(model, self.cfg)
         self.plans: dict[int, list[PlanResult]] = {}
-        self.no_path = 0
+        # Per world: an evaluation walks several densities at once and reports each one's count.
+        self.no_path: dict[int, int] = {}
 
     def __call__(self, world: int, state: TouchdownState, field: StoneField) -> tuple[float, float]:
         try:
             result = search(state, field.goal, field.footholds(), self.model, self.cfg)
         except NoPath:
-            self.no_path += 1
+            self.no_path[world] = self.no_path.get(world, 0) + 1
             return self.greedy(world, state, field)
         self.plans.setdefault(world, []).append(result)
         return result.commands[0] if result.commands else (0.0, 0.0)

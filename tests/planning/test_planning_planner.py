@@ -52,6 +52,25 @@ def test_planner_reports_no_path_across_a_missing_stone():
         plan(TouchdownState(toy_state(EASY), STANCE), stones[-1][:2], Footholds(stones), toy(), CFG)
 
 
+def test_the_controller_counts_searches_without_a_plan_per_world():
+    from types import SimpleNamespace
+
+    from cassie_warp.planning.execute import PlannerController
+
+    full = line(STANCE, 4)
+    gapped = [s for i, s in enumerate(full) if i != 1]
+    start = square(*STANCE, 0.06)
+    goal = full[-1][:2]
+    fields = {w: SimpleNamespace(goal=goal, footholds=lambda s=stones: Footholds([start] + s)) for w, stones in ((0, full), (3, gapped), (5, gapped))}
+    ctl = PlannerController(toy(), CFG)
+    state = TouchdownState(toy_state(EASY), STANCE)
+    for w in (0, 3, 3, 5, 0):
+        command = ctl(w, state, fields[w])
+        assert np.all(np.isfinite(command))
+    assert ctl.no_path == {3: 2, 5: 1}
+    assert len(ctl.plans[0]) == 2 and 3 not in ctl.plans
+
+
 def test_the_other_foot_needs_stones_too():
     # The left foot's own row is complete, but the right foot's row misses its second stone.
     lf, rf = np.array([-0.025, 0.175]), np.array([-0.025, -0.175])
