@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -37,9 +37,10 @@ class Args:
 
 
 def main(args: Args) -> dict:
-    from cassie_warp.planning.evaluate import condition_seed
+    from cassie_warp.planning.evaluate import condition_fields
+    from cassie_warp.planning.execute import SUCCESS
     from cassie_warp.planning.miss_scaling import scaled_misses
-    from cassie_warp.planning.stones import StoneFieldCfg, field_layout
+    from cassie_warp.planning.stones import StoneFieldCfg
     from cassie_warp.rl import atomic_write_json
 
     metrics_path, log_path = args.run / "metrics.json", args.run / "touchdowns.npz"
@@ -57,11 +58,10 @@ def main(args: Args) -> dict:
         name, d, g = key.rsplit("_", 2)
         density, gap = float(d[1:]), float(g[1:])
         outcome = log[f"{key}_outcome"]
-        cfg = replace(stones, density=density, gap=gap)
-        fields = [field_layout(cfg, condition_seed(config["seed"], density, gap), w) for w in range(len(outcome))]
+        fields = condition_fields(stones, config["seed"], density, gap, len(outcome))
         rows = scaled_misses(log[key], outcome, fields, args.scales, skip)
         report["conditions"][key] = rows
-        print(f"{name}, density {density:g}, gap {gap:g} m: {int(np.sum(outcome == 1))} of {len(outcome)} crossed")
+        print(f"{name}, density {density:g}, gap {gap:g} m: {int(np.sum(outcome == SUCCESS))} of {len(outcome)} crossed")
         print("| miss scale | mean miss | off a stone | crossing estimate |\n|---|---|---|---|")
         for r in rows:
             est = "-" if r["crossing_estimate"] is None else f"{100 * r['crossing_estimate']:.0f} %"

@@ -85,6 +85,12 @@ def condition_seed(seed: int, density: float, gap: float) -> int:
     return int(seed) + 1000 * round(1000 * gap) + round(100 * density)
 
 
+def condition_fields(stones: StoneFieldCfg, seed: int, density: float, gap: float, n: int) -> list:
+    """The ``n`` fields an evaluation of ``seed`` walks at one (density, gap)."""
+    cfg = replace(stones, density=density, gap=gap)
+    return [field_layout(cfg, condition_seed(seed, density, gap), w) for w in range(n)]
+
+
 def controller(name: str, model, cfg: PlanEvalCfg, stones: StoneFieldCfg):
     if name == "planner":
         return PlannerController(model, cfg.planner)
@@ -136,11 +142,7 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
     for gi, gap in enumerate(cfg.gaps):
         stones = replace(cfg.stones, gap=gap)
         n = len(cfg.densities) * cfg.fields
-        fields = [
-            field_layout(replace(stones, density=d), condition_seed(cfg.seed, d, gap), w)
-            for d in cfg.densities
-            for w in range(cfg.fields)
-        ]
+        fields = [f for d in cfg.densities for f in condition_fields(stones, cfg.seed, d, gap, cfg.fields)]
         env, max_steps = make_stone_env(stones, n, cfg.crossing, out / "models", seed=cfg.seed)
         policy = load_policy(cfg.policy, device=env.device)
         for name in cfg.controllers:
