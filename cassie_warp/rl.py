@@ -241,6 +241,20 @@ def atomic_savez(path: str | os.PathLike, **arrays) -> None:
     atomic_write_bytes(path, write)
 
 
+def load_tagged_npz(path: str | os.PathLike, fmt: str, what: str, made_by: str) -> dict:
+    """The arrays of an ``.npz`` whose ``format`` entry is ``fmt``, read into memory; a missing
+    file or another format is a clear error naming ``what`` it should be and ``made_by``."""
+    import numpy as np
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} not found: {path} ({made_by})")
+    with np.load(path) as z:
+        if "format" not in z.files or str(z["format"]) != fmt:
+            raise ValueError(f"{path} is not a {what} ({fmt})")
+        return {k: z[k] for k in z.files}
+
+
 def atomic_write_json(path: str | os.PathLike, obj) -> None:
     text = jsonio.dumps(obj, indent=2)
     atomic_write_bytes(path, lambda tmp: Path(tmp).write_text(text))

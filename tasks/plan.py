@@ -5,6 +5,7 @@
     python tasks/plan.py evaluate --policy assets/policies/base.pt --out docs/planning
     python tasks/plan.py train-state --data runs/td2td/data --out runs/td2td/state_model
     python tasks/plan.py train-miss --data runs/td2td/data --out runs/td2td/miss_model.npz
+    python tasks/plan.py fit-aim --runs runs/planning/eval --out runs/planning/aim_correction.npz
     python tasks/plan.py merge --runs runs/planning/gap_0.05 runs/planning/gap_0.1 --out docs/planning
 
 See docs/planning.md.
@@ -23,6 +24,7 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from cassie_warp import cli, jsonio  # noqa: E402
+from cassie_warp.planning.aim_correction import AimFitCfg
 from cassie_warp.planning.evaluate import PlanEvalCfg
 from cassie_warp.planning.merge import PlanMergeCfg
 from cassie_warp.planning.once import PlanOnceCfg
@@ -40,6 +42,10 @@ Command = (
     | Annotated[
         PlanEvalCfg,
         tyro.conf.subcommand("evaluate", description="Crossing success vs baselines, reachability IoU, figures."),
+    ]
+    | Annotated[
+        AimFitCfg,
+        tyro.conf.subcommand("fit-aim", description="Fit the landing bias of earlier crossings to aim off by."),
     ]
     | Annotated[
         PlanMergeCfg,
@@ -78,6 +84,8 @@ def check(cmd) -> None:
         files["TD2TD walker states"] = cmd.walker_states
         files["TD2TD state model"] = cmd.state_model
         files["TD2TD miss model"] = cmd.miss_model
+        if isinstance(cmd, PlanEvalCfg):
+            files["aim correction"] = cmd.aim_correction
     for what, path in files.items():
         if path is not None and not Path(path).exists():
             cli.fail(f"{what} not found: {path} (tasks/td2td.py and tasks/plan.py train-state make them; docs/planning.md)")
@@ -94,6 +102,17 @@ def main(cmd) -> object:
 
         metrics = merge_evaluations(cmd)
         result = {k: metrics[k] for k in ("moderate", "reachability_iou", "complete")}
+        print(jsonio.dumps(result, indent=2))
+        return result
+    if isinstance(cmd, AimFitCfg):
+        from cassie_warp.planning.aim_correction import fit_aim_correction
+
+        for run in cmd.runs:
+            if not (Path(run) / "touchdowns.npz").is_file():
+                cli.fail(f"no touchdowns.npz in {run} (tasks/plan.py evaluate writes it)")
+        if cmd.skip < 0 or cmd.ridge < 0:
+            cli.fail(f"--skip and --ridge must be >= 0, got {cmd.skip}, {cmd.ridge}")
+        result = fit_aim_correction(cmd)
         print(jsonio.dumps(result, indent=2))
         return result
     check(cmd)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cassie_warp.planning.aim_correction import AimCorrection, AimedController
 from cassie_warp.planning.execute import OUTCOMES, CrossingCfg, GreedyController, PlannerController, StraightController
 from cassie_warp.planning.planner import PlannerCfg
 from cassie_warp.planning.stones import StoneFieldCfg, field_layout
@@ -43,6 +44,9 @@ class PlanEvalCfg:
     `tasks/td2td.py package`. None: the state model, or with neither one-step plans."""
     miss_model: Path | None = None
     """The TD2TD miss model (`tasks/plan.py train-miss`) that --planner.aim-off needs."""
+    aim_correction: Path | None = None
+    """Landing bias fitted on earlier crossings (`tasks/plan.py fit-aim`): the planner's and
+    greedy's commands are aimed off by it (planning.aim_correction). None: commands as chosen."""
     out: Path = Path("runs/planning/eval")
     """Where metrics.json, table.md and the figures go."""
     densities: tuple[float, ...] = (0.6, 0.8, 1.0)
@@ -91,14 +95,17 @@ def condition_fields(stones: StoneFieldCfg, seed: int, density: float, gap: floa
     return [field_layout(cfg, condition_seed(seed, density, gap), w) for w in range(n)]
 
 
-def controller(name: str, model, cfg: PlanEvalCfg, stones: StoneFieldCfg):
-    if name == "planner":
-        return PlannerController(model, cfg.planner)
+def controller(name: str, model, cfg: PlanEvalCfg, stones: StoneFieldCfg, aim=None):
+    """The named controller; with ``aim`` (an AimCorrection) the map's controllers aim off by it."""
     if name == "straight":
         return StraightController(cfg.straight_length or stones.pitch)
-    if name == "greedy":
-        return GreedyController(model, cfg.planner)
-    raise SystemExit(f"unknown controller {name!r}; choose from {CONTROLLERS}")
+    if name == "planner":
+        ctl = PlannerController(model, cfg.planner)
+    elif name == "greedy":
+        ctl = GreedyController(model, cfg.planner)
+    else:
+        raise SystemExit(f"unknown controller {name!r}; choose from {CONTROLLERS}")
+    return ctl if aim is None else AimedController(ctl, aim)
 
 
 def evaluate(cfg: PlanEvalCfg) -> dict:
@@ -124,6 +131,7 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
     )
     if model.state_model is None:
         cfg.planner.max_steps = 1
+    aim = None if cfg.aim_correction is None else AimCorrection.load(cfg.aim_correction)
     rows, example, logs = [], None, {}
 
     def write(reach=None, complete=False) -> dict:
@@ -146,7 +154,7 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
         env, max_steps = make_stone_env(stones, n, cfg.crossing, out / "models", seed=cfg.seed)
         policy = load_policy(cfg.policy, device=env.device)
         for name in cfg.controllers:
-            ctl = controller(name, model, cfg, stones)
+            ctl = controller(name, model, cfg, stones, aim)
             status = StatusLine(f"planning: gap {gap:g} m ({gi + 1} of {len(cfg.gaps)}), {name}", cfg.quiet)
             result = cross(env, policy, fields, ctl, cfg.crossing, max_steps, status)
             status(f"done: {outcome_text(result.outcome)}")

@@ -365,8 +365,9 @@ def cross(
                 elif count[w] > cfg.warmup_touchdowns:
                     other = 1 - foot
                     state = TouchdownState(
-                        state_obs[w], p, float(heading[w]), pos[w, other].astype(np.float64), target[w, other].astype(np.float64)
-                    )
+                        state_obs[w], p, float(heading[w]), pos[w, other].astype(np.float64),
+                        target[w, other].astype(np.float64), foot,
+                    )  # fmt: skip
                     chosen.append((w, foot, controller(int(w), state, fields[w])))
             if chosen:
                 w_, f_, c_ = zip(*chosen)

@@ -51,6 +51,8 @@ class TouchdownState:
     """World position of the other foot's last touchdown [m]; None skips its checks."""
     other_target: np.ndarray | None = None
     """Where the other foot, now in swing, lands next [m] (its target); None: at ``other_xy``."""
+    foot: int | None = None
+    """Which foot touched down (0 left, 1 right); None when unknown."""
 
     def other_landing(self) -> np.ndarray | None:
         return self.other_xy if self.other_target is None else self.other_target

@@ -69,16 +69,13 @@ class MissModel:
     def load(cls, path: str | os.PathLike) -> MissModel:
         import json
 
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"TD2TD miss model not found: {path} (tasks/plan.py train-miss makes it)")
-        with np.load(path) as z:
-            if "format" not in z.files or str(z["format"]) != FORMAT:
-                raise ValueError(f"{path} is not a TD2TD miss model ({FORMAT})")
-            return cls(
-                GridSpec.from_dict(json.loads(str(z["grid"]))), z["mean"], z["std"],
-                z["weights"].astype(np.float64), z["spread"], z["ratio"], json.loads(str(z["info"])),
-            )  # fmt: skip
+        from cassie_warp.rl import load_tagged_npz
+
+        z = load_tagged_npz(path, FORMAT, "TD2TD miss model", "tasks/plan.py train-miss makes it")
+        return cls(
+            GridSpec.from_dict(json.loads(str(z["grid"]))), z["mean"], z["std"],
+            z["weights"].astype(np.float64), z["spread"], z["ratio"], json.loads(str(z["info"])),
+        )  # fmt: skip
 
 
 def _misses(data: TD2TDData, rows=slice(None)) -> np.ndarray:
