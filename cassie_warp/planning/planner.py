@@ -77,6 +77,10 @@ class PlannerCfg:
     """A plan ends when the stance foot's target is this close to the goal [m]."""
     max_length: float | None = 0.8
     """Commands longer than this [m] are never chosen (the policy's training range); None: any."""
+    min_length: float = 0.0
+    """Commands shorter than this [m], or than the command the state walks where that is shorter
+    (so that a walk can start from standing), are never chosen: mid-walk the policy's short
+    strides miss more often than its longer ones (docs/planning.md, "Short strides"). 0: any."""
     safety: float = 0.0
     """A step is allowed only when its predicted error plus this is under its stone's margin [m]:
     room for the map's own error."""
@@ -117,6 +121,8 @@ class PlannerCfg:
             raise ValueError(f"beam must be >= 1 or None, got {self.beam}")
         if self.safety < 0 or self.slack_weight < 0 or self.progress_weight < 0:
             raise ValueError("safety, slack_weight and progress_weight must be non-negative")
+        if self.min_length < 0 or (self.max_length is not None and self.min_length >= self.max_length):
+            raise ValueError(f"min_length must be >= 0 and under max_length, got {self.min_length} ({self.max_length})")
         if self.max_change is not None and self.max_change <= 0:
             raise ValueError(f"max_change must be positive or None, got {self.max_change}")
         if self.min_width is not None and self.min_width < 0:
@@ -154,8 +160,7 @@ def first_step_cells(state: TouchdownState, footholds: Footholds, model: StepMod
     stance = np.asarray(state.stance_xy, dtype=np.float64).reshape(1, 2)
     err, land, room = (a[0] for a in _landings(model, np.asarray(state.obs)[None], stance, offsets, state.heading, cfg))
     reach = (err < cfg.threshold) & close_to_walked(np.asarray(state.obs)[None], g, cfg.max_change)[0]
-    if cfg.max_length is not None:
-        reach &= g.cell_commands()[:, 0] <= cfg.max_length
+    reach &= within_length(g.cell_commands()[:, 0], cfg, _walked_length(state))
     other = state.other_landing()
     if cfg.other_foot == "alternate" and other is not None:
         other = np.asarray(other, dtype=np.float64)
@@ -183,6 +188,19 @@ def _landings(model: StepModel, states: np.ndarray, origins: np.ndarray, offsets
 def _lateral(d: np.ndarray, heading: float) -> np.ndarray:
     """Components of offsets (..., 2) along the heading frame's left axis."""
     return d[..., 1] * np.cos(heading) - d[..., 0] * np.sin(heading)
+
+
+def within_length(length: np.ndarray, cfg: PlannerCfg, walked: float = np.inf) -> np.ndarray:
+    """Whether command lengths [m] lie within ``max_length`` and the lesser of ``min_length`` and
+    ``walked``, the length of the command the state walks."""
+    ok = np.asarray(length) >= min(cfg.min_length, walked)
+    if cfg.max_length is not None:
+        ok &= np.asarray(length) <= cfg.max_length
+    return ok
+
+
+def _walked_length(state: TouchdownState) -> float:
+    return float(np.asarray(state.obs)[WALKED_COMMAND][0])
 
 
 def within_width(width: np.ndarray, cfg: PlannerCfg) -> np.ndarray:
@@ -224,7 +242,7 @@ def search(
     rule = cfg.other_foot if state.other_landing() is not None else "ignore"
     offsets = rotate(g.cell_xy(), state.heading)
     commands = g.cell_commands()
-    allowed = np.ones(g.num_cells, dtype=bool) if cfg.max_length is None else commands[:, 0] <= cfg.max_length
+    allowed = within_length(commands[:, 0], cfg, _walked_length(state))
     margins = footholds if cfg.margin_resolution is None else footholds.rasterized(cfg.margin_resolution)
     # A node holds the state at the touchdown of the foot that moves next, that foot's position
     # and the other foot's (where it stands, or under alternate where it will land first).

@@ -342,3 +342,26 @@ def test_aimed_first_step_landings_turn_with_the_heading():
     _, land, _, _ = first_step_cells(state, fh, model, CFG)
     _, aimed, _, _ = first_step_cells(state, fh, model, replace(CFG, aim_off=True))
     np.testing.assert_allclose(aimed - land, np.broadcast_to(rotate(ShortToy.MISS, heading), land.shape), atol=1e-12)
+
+
+def test_min_length_keeps_short_commands_out_once_walking():
+    from cassie_warp.planning.models import WALKED_COMMAND
+    from cassie_warp.planning.planner import first_step_cells
+
+    fh = Footholds([[1.0, 0.0, 2.0, 2.0]])
+    cfg = replace(CFG, threshold=1.0, min_length=0.3)
+    lengths = GridSpec().cell_commands()[:, 0]
+    walking, standing = toy_state(EASY), toy_state(EASY)
+    walking[WALKED_COMMAND] = (0.4, 0.0)
+    standing[WALKED_COMMAND] = (0.1, 0.0)
+    _, _, reach, _ = first_step_cells(TouchdownState(walking, STANCE), fh, toy(), cfg)
+    assert reach.any() and lengths[reach].min() >= 0.3
+    # From a shorter walked command the limit is that command's length, so a walk can start.
+    _, _, reach, _ = first_step_cells(TouchdownState(standing, STANCE), fh, toy(), cfg)
+    assert lengths[reach].min() < 0.3 and lengths[reach].min() >= 0.1
+    _, _, reach, _ = first_step_cells(TouchdownState(walking, STANCE), fh, toy(), replace(cfg, min_length=0.0))
+    assert lengths[reach].min() < 0.3
+    result = search(TouchdownState(walking, STANCE), [1.4, 0.0], fh, toy(), replace(cfg, threshold=0.125, goal_radius=0.2))
+    assert all(L >= 0.3 for L, _ in result.commands)
+    with pytest.raises(ValueError, match="min_length"):
+        replace(cfg, min_length=0.9, max_length=0.8).validate()
