@@ -107,12 +107,10 @@ def main(cmd) -> object:
     if isinstance(cmd, AimFitCfg):
         from cassie_warp.planning.aim_correction import fit_aim_correction
 
-        for run in cmd.runs:
-            if not (Path(run) / "touchdowns.npz").is_file():
-                cli.fail(f"no touchdowns.npz in {run} (tasks/plan.py evaluate writes it)")
         if cmd.skip < 0 or cmd.ridge < 0:
             cli.fail(f"--skip and --ridge must be >= 0, got {cmd.skip}, {cmd.ridge}")
-        result = fit_aim_correction(cmd)
+        with cli.checked():
+            result = fit_aim_correction(cmd)
         print(jsonio.dumps(result, indent=2))
         return result
     check(cmd)

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from cassie_warp.planning.execute import step_offsets, target_widths
-from cassie_warp.td2td.grid import rotate
+from cassie_warp.td2td.grid import polar_to_cartesian, rotate
 
 FORMAT = "cassie_warp.planning.aim_correction/1"
 FEATURES = ("1", "sx", "sy", "sx^2", "sy^2", "sx*sy", "w")
@@ -191,10 +191,9 @@ class AimedController:
         if state.foot is None or state.other_target is None:
             return L, theta
         stance = np.asarray(state.stance_xy, dtype=np.float64)
-        goal = stance + rotate(np.array([L * np.cos(theta), L * np.sin(theta)]), state.heading)
         other = rotate(np.asarray(state.other_target, dtype=np.float64) - stance, -state.heading)
         side = 1.0 if state.foot == 0 else -1.0
-        want = rotate(goal - stance, -state.heading)
+        want = polar_to_cartesian((L, theta))
         aim = want.copy()
         for _ in range(self.iterations):
             miss = self.aim.miss(state.foot, aim[None], np.array([side * (aim[1] - other[1])]))[0]
