@@ -11,7 +11,6 @@ more precise the landings must be, with the same aims, for a share of crossings.
 
 from __future__ import annotations
 
-import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,36 +36,27 @@ class Args:
 
 
 def main(args: Args) -> dict:
-    from cassie_warp.planning.evaluate import condition_fields
+    from cassie_warp.planning.evaluate import read_crossings, touchdown_rows
     from cassie_warp.planning.execute import SUCCESS
     from cassie_warp.planning.miss_scaling import scaled_misses
-    from cassie_warp.planning.stones import StoneFieldCfg
-    from cassie_warp.rl import atomic_write_json
 
-    metrics_path, log_path = args.run / "metrics.json", args.run / "touchdowns.npz"
-    for p in (metrics_path, log_path):
-        if not p.is_file():
-            cli.fail(f"{p} not found (a tasks/plan.py evaluate folder that wrote a touchdown log)")
     if any(not s >= 0 for s in args.scales):
         cli.fail(f"--scales must be non-negative, got {args.scales}")
-    config = json.loads(metrics_path.read_text())["config"]
-    stones = StoneFieldCfg(**config["stones"])
-    skip = int(config["crossing"]["warmup_touchdowns"]) + 2
-    log = np.load(log_path)
-    report = {"run": str(args.run), "skip": skip, "conditions": {}}
-    for key in sorted(k for k in log.files if not k.endswith("_outcome")):
-        name, d, g = key.rsplit("_", 2)
-        density, gap = float(d[1:]), float(g[1:])
-        outcome = log[f"{key}_outcome"]
-        fields = condition_fields(stones, config["seed"], density, gap, len(outcome))
-        rows = scaled_misses(log[key], outcome, fields, args.scales, skip)
-        report["conditions"][key] = rows
-        print(f"{name}, density {density:g}, gap {gap:g} m: {int(np.sum(outcome == SUCCESS))} of {len(outcome)} crossed")
+    with cli.checked():
+        crossings = read_crossings(args.run)
+    report = {"run": str(args.run), "skip": crossings[0].skip if crossings else None, "conditions": {}}
+    for c in crossings:
+        outcome = c.result.outcome
+        rows = scaled_misses(touchdown_rows(c.result, range(len(outcome))), outcome, c.fields, args.scales, c.skip)
+        report["conditions"][f"{c.controller}_d{c.density:g}_g{c.gap:g}"] = rows
+        print(f"{c.controller}, density {c.density:g}, gap {c.gap:g} m: {int(np.sum(outcome == SUCCESS))} of {len(outcome)} crossed")
         print("| miss scale | mean miss | off a stone | crossing estimate |\n|---|---|---|---|")
         for r in rows:
             est = "-" if r["crossing_estimate"] is None else f"{100 * r['crossing_estimate']:.0f} %"
             miss = "-" if r["miss_m"] is None else f"{r['miss_m']:.3f} m"
             print(f"| {r['scale']:g} | {miss} | {r['off_stone']} of {r['touchdowns']} ({100 * r['off_stone_rate']:.1f} %) | {est} |")
+    from cassie_warp.rl import atomic_write_json
+
     out = args.out or args.run / "miss_scaling.json"
     atomic_write_json(out, report)
     print(f"wrote {out}")

@@ -20,7 +20,14 @@ from pathlib import Path
 import numpy as np
 
 from cassie_warp.planning.aim_correction import AimCorrection, AimedController
-from cassie_warp.planning.execute import OUTCOMES, CrossingCfg, GreedyController, PlannerController, StraightController
+from cassie_warp.planning.execute import (
+    OUTCOMES,
+    CrossingCfg,
+    CrossingResult,
+    GreedyController,
+    PlannerController,
+    StraightController,
+)
 from cassie_warp.planning.planner import PlannerCfg
 from cassie_warp.planning.stones import StoneFieldCfg, field_layout
 
@@ -166,9 +173,7 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
                 row["success"] = float(np.mean(o == 1))
                 row["progress"] = float(np.mean(progress[worlds]))
                 row.update({v: float(np.mean(o == k)) for k, v in OUTCOMES.items() if k != 1})
-                # A controller's first command is issued at the touchdown after the warm-up and
-                # aims at that foot's next one, two touchdowns later.
-                row["landings"] = result.landings(fields, cfg.crossing.warmup_touchdowns + 2, worlds)
+                row["landings"] = result.landings(fields, first_aimed(cfg.crossing.warmup_touchdowns), worlds)
                 key = f"{name}_d{d:g}_g{gap:g}"
                 logs[key] = touchdown_rows(result, worlds)
                 logs[f"{key}_outcome"] = o.astype(np.int8)
@@ -213,6 +218,53 @@ def touchdown_rows(result, worlds) -> np.ndarray:
         for i, t in enumerate(result.touchdowns[w] for w in worlds)
     ]
     return np.concatenate(parts).astype(np.float32) if parts else np.zeros((0, 6), np.float32)
+
+
+def first_aimed(warmup_touchdowns: int) -> int:
+    """Index of each world's first touchdown whose target a controller set: its first command is
+    issued at the touchdown after the warm-up and aims at that foot's next one, two later."""
+    return warmup_touchdowns + 2
+
+
+@dataclass
+class LoggedCrossing:
+    """One controller's walks of one density and gap, read back from an evaluation folder."""
+
+    controller: str
+    density: float
+    gap: float
+    result: CrossingResult
+    fields: list
+    """The walked fields, rebuilt from the evaluation's configuration and seed."""
+    skip: int
+    """Touchdowns of each world before its first aimed one (``first_aimed``)."""
+
+
+def read_crossings(run: Path) -> list[LoggedCrossing]:
+    """Every controller and condition in ``run``'s ``touchdowns.npz`` (``tasks/plan.py evaluate
+    --out``), in key order, with the fields rebuilt from its ``metrics.json``."""
+    run = Path(run)
+    metrics_path, log_path = run / "metrics.json", run / "touchdowns.npz"
+    for p in (metrics_path, log_path):
+        if not p.is_file():
+            raise FileNotFoundError(f"{p} not found (a tasks/plan.py evaluate folder with a touchdown log)")
+    config = json.loads(metrics_path.read_text())["config"]
+    stones = StoneFieldCfg(**config["stones"])
+    skip = first_aimed(int(config["crossing"]["warmup_touchdowns"]))
+    out = []
+    with np.load(log_path) as log:
+        for key in sorted(k for k in log.files if not k.endswith("_outcome")):
+            name, d, g = key.rsplit("_", 2)
+            density, gap = float(d[1:]), float(g[1:])
+            outcome = log[f"{key}_outcome"].astype(np.int64)
+            rows = np.asarray(log[key], dtype=np.float64).reshape(-1, 6)
+            world = rows[:, 0].astype(int)
+            if len(rows) and (world.min() < 0 or world.max() >= len(outcome)):
+                raise ValueError(f"{log_path}: {key} names a world outside its {len(outcome)} outcomes")
+            touchdowns = [rows[world == w, 1:].tolist() for w in range(len(outcome))]
+            fields = condition_fields(stones, config["seed"], density, gap, len(outcome))
+            out.append(LoggedCrossing(name, density, gap, CrossingResult(outcome, touchdowns), fields, skip))
+    return out
 
 
 def moderate_success(rows, moderate) -> dict:

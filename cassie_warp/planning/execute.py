@@ -167,11 +167,12 @@ class CrossingResult:
         after the first ``skip`` of each world (those whose targets the controller set), each one's
         miss of its target and its target's margin on the stones (signed: negative off them), and
         the same for the touchdown that ended each off-stone walk. Says whether walks end on
-        targets near edges or on landings that scatter. ``by_width``, ``by_length``, ``by_change``
-        and ``by_previous_margin`` bin the touchdowns by the stance width their targets ask for
-        (``target_widths``), by their stride (``step_offsets``), by how far that stride moved from
-        the previous touchdown's (``command_changes``) and by how far inside a stone's edge the
-        touchdown before landed (the foot it pushes off from)."""
+        targets near edges or on landings that scatter. ``by_width``, ``by_length``, ``by_change``,
+        ``by_target_margin`` and ``by_previous_margin`` bin the touchdowns by the stance width their
+        targets ask for (``target_widths``), by their stride (``step_offsets``), by how far that
+        stride moved from the previous touchdown's (``command_changes``), by how far inside a
+        stone's edge their target lay and by how far inside one the touchdown before landed (the
+        foot it pushes off from)."""
         worlds = range(len(self.outcome)) if worlds is None else np.asarray(worlds)
         miss, margin, width, length, change, previous, ended, last_index = [], [], [], [], [], [], [], []
         for w in worlds:
@@ -230,6 +231,7 @@ class CrossingResult:
             "by_width": binned(width, WIDTH_BINS, "width_m"),
             "by_length": binned(length, LENGTH_BINS, "length_m"),
             "by_change": binned(change, CHANGE_BINS, "change_m"),
+            "by_target_margin": binned(margin, TARGET_MARGIN_BINS, "target_margin_m"),
             "by_previous_margin": binned(previous, PREVIOUS_MARGIN_BINS, "previous_margin_m"),
         }
 
@@ -244,6 +246,8 @@ LENGTH_BINS = (0.3, 0.5, 0.7)
 """Edges [m] of its stride bins."""
 CHANGE_BINS = (0.1, 0.2, 0.3)
 """Edges [m] of its command-change bins."""
+TARGET_MARGIN_BINS = (0.03, 0.06, 0.09, 0.12)
+"""Edges [m] of its bins of the target's margin on the stones."""
 PREVIOUS_MARGIN_BINS = (0.03, 0.06, 0.09)
 """Edges [m] of its bins of the previous landing's margin on the stones."""
 

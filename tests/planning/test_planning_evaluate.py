@@ -149,6 +149,10 @@ def test_landings_separate_the_controllers_touchdowns_and_the_one_that_ended_a_w
     np.testing.assert_allclose(out["last_miss_m"]["mean"], 0.05, atol=1e-9)
     np.testing.assert_allclose(out["last_target_margin_m"]["mean"], 0.02, atol=1e-9)
     assert out["last_touchdown"]["mean"] == 1
+    # The targets: the stone's centre and the goal platform (well inside), and 0.02 m inside an edge.
+    bins = {tuple(b["target_margin_m"]): b for b in out["by_target_margin"]}
+    assert (bins[(None, 0.03)]["touchdowns"], bins[(None, 0.03)]["ended_walk"]) == (1, 1)
+    assert (bins[(0.12, None)]["touchdowns"], bins[(0.12, None)]["ended_walk"]) == (2, 0)
     # The first world alone: nothing ended off a stone; with nothing after the skip, no statistics.
     assert result.landings([field] * 2, skip=1, worlds=[0])["last_miss_m"] is None
     assert result.landings([field] * 2, skip=5)["miss_m"] is None
@@ -213,3 +217,41 @@ def test_landings_bin_touchdowns_by_their_stride_and_its_change():
     assert sum(b["touchdowns"] for b in prev.values()) == 3
     last = next(b for (lo, hi), b in prev.items() if (lo is None or before[-1] >= lo) and (hi is None or before[-1] < hi))
     assert last["ended_walk"] == 1
+
+
+def test_read_crossings_gives_back_the_walks_an_evaluation_logged(tmp_path):
+    import json
+
+    import numpy as np
+
+    from cassie_warp.planning.evaluate import condition_fields, first_aimed, read_crossings, touchdown_rows
+    from cassie_warp.planning.execute import OFF_STONE, SUCCESS, CrossingResult
+
+    stones = StoneFieldCfg(rows=3, cols=2)
+    fields = condition_fields(stones, 4, 0.8, 0.1, 2)
+    tds = [
+        [(0, 0.0, 0.1, 0.0, 0.1), (1, 0.0, -0.1, 0.0, -0.1), (0, 0.62, 0.2, 0.6, 0.2), (1, 0.6, -0.25, 0.6, -0.2)],
+        [(0, 0.0, 0.1, 0.0, 0.1), (1, 0.5, -0.3, 0.6, -0.2)],
+    ]
+    walked = CrossingResult(np.array([SUCCESS, OFF_STONE]), tds)
+    config = {"stones": vars(stones), "crossing": {"warmup_touchdowns": 0}, "seed": 4}
+    (tmp_path / "metrics.json").write_text(json.dumps({"config": config}))
+    key = "greedy_d0.8_g0.1"
+    rows = touchdown_rows(walked, range(2))
+    np.savez(tmp_path / "touchdowns.npz", **{key: rows, f"{key}_outcome": walked.outcome.astype(np.int8)})
+    (c,) = read_crossings(tmp_path)
+    assert (c.controller, c.density, c.gap, c.skip) == ("greedy", 0.8, 0.1, first_aimed(0))
+    np.testing.assert_array_equal(c.result.outcome, walked.outcome)
+    for got, want in zip(c.result.touchdowns, tds):
+        np.testing.assert_allclose(got, want, atol=1e-6)
+    assert [f.present.tolist() for f in c.fields] == [f.present.tolist() for f in fields]
+    got, want = c.result.landings(c.fields, 1), walked.landings(fields, 1)
+    np.testing.assert_allclose(got["miss_m"]["mean"], want["miss_m"]["mean"], atol=1e-6)
+    counts = [[(b["touchdowns"], b["ended_walk"]) for b in out["by_target_margin"]] for out in (got, want)]
+    assert counts[0] == counts[1]
+    # A row naming a world beyond the outcomes is refused, as is a folder without a log.
+    np.savez(tmp_path / "touchdowns.npz", **{key: rows, f"{key}_outcome": walked.outcome[:1].astype(np.int8)})
+    with pytest.raises(ValueError, match="outside"):
+        read_crossings(tmp_path)
+    with pytest.raises(FileNotFoundError, match="touchdown log"):
+        read_crossings(tmp_path / "missing")

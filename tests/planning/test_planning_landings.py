@@ -1,0 +1,60 @@
+"""tools/landings.py: the landings of several evaluation folders, pooled per condition."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from cassie_warp.planning.execute import OFF_STONE, SUCCESS
+from cassie_warp.planning.stones import StoneFieldCfg
+
+REPO = Path(__file__).resolve().parents[2]
+TOOL = REPO / "tools" / "landings.py"
+# Full field: the first grid column's stones span x in [0.45, 0.75].
+CENTRE = (0.6, 0.0)
+
+
+def write_run(folder: Path, worlds, outcome, warmup=0):
+    """An evaluation folder of one planner condition: ``worlds`` lists each world's (miss x, miss y)
+    per touchdown, every target the stone at CENTRE."""
+    folder.mkdir()
+    stones = vars(StoneFieldCfg(density=1.0, gap=0.1))
+    config = {"stones": stones, "crossing": {"warmup_touchdowns": warmup}, "seed": 0}
+    (folder / "metrics.json").write_text(json.dumps({"config": config}))
+    rows = [
+        (w, i % 2, CENTRE[0] + mx, CENTRE[1] + my, *CENTRE)
+        for w, misses in enumerate(worlds)
+        for i, (mx, my) in enumerate(misses)
+    ]
+    key = "planner_d1_g0.1"
+    np.savez(folder / "touchdowns.npz", **{key: np.array(rows, np.float32), f"{key}_outcome": np.array(outcome, np.int8)})
+
+
+def run_tool(*args):
+    return subprocess.run([sys.executable, str(TOOL), *map(str, args)], capture_output=True, text=True, timeout=300)
+
+
+def test_tool_pools_the_folders_walks(tmp_path):
+    # Two skipped touchdowns per world, then the aimed ones: a crossing on target, and a walk
+    # whose second aimed touchdown lands 0.2 m long, in the gap.
+    write_run(tmp_path / "a", [[(0, 0)] * 2 + [(0.0, 0.0), (0.0, 0.05)]], [SUCCESS])
+    write_run(tmp_path / "b", [[(0, 0)] * 2 + [(0.0, 0.0), (0.2, 0.0)]], [OFF_STONE])
+    res = run_tool("--runs", tmp_path / "a", tmp_path / "b", "--out", tmp_path / "landings.json")
+    assert res.returncode == 0, res.stderr
+    assert "1 of 2 crossed" in res.stdout
+    out = json.loads((tmp_path / "landings.json").read_text())["conditions"]["planner_d1_g0.1"]
+    assert out["touchdowns"] == 4 and out["off_stone_walks"] == 1
+    np.testing.assert_allclose(out["miss_m"]["mean"], (0.05 + 0.2) / 4, atol=1e-6)
+    inner = {tuple(b["target_margin_m"]): b for b in out["by_target_margin"]}[(0.12, None)]
+    assert (inner["touchdowns"], inner["ended_walk"]) == (4, 1)
+
+
+def test_tool_refuses_folders_it_cannot_pool(tmp_path):
+    res = run_tool("--runs", tmp_path)
+    assert res.returncode != 0 and "not found" in res.stderr
+    write_run(tmp_path / "a", [[(0, 0)] * 3], [SUCCESS])
+    write_run(tmp_path / "b", [[(0, 0)] * 3], [SUCCESS], warmup=1)
+    res = run_tool("--runs", tmp_path / "a", tmp_path / "b")
+    assert res.returncode != 0 and "warm-ups differ" in res.stderr
