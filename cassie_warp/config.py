@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 
 from cassie_warp import robot
 from cassie_warp.sim.config import SimCfg
@@ -39,7 +40,7 @@ class ClockCfg:
             raise ValueError(f"clock.kappa must be >= 10.5 (sharp phase boundaries), got {self.kappa}")
 
 
-COMMAND_MODES = ("train", "constant", "sequence", "random_increment", "disc_increment")
+COMMAND_MODES = ("train", "constant", "sequence", "random_increment", "disc_increment", "bank")
 GAMMA_MODES = ("sampled", "fixed", "linear", "heuristic", "external", "learned")
 
 
@@ -50,7 +51,8 @@ class CommandCfg:
     per step), constant (per-world buffer), sequence (per-world, per-foot table) or
     random_increment (previous command plus a random increment of L and theta) or disc_increment
     (the previous command's point moved anywhere within a disc of radius `increment_length`, the
-    change a footstep planner's `max_change` allows)."""
+    change a footstep planner's `max_change` allows) or bank (an episode walks one of the recorded
+    command walks in `bank`, or else takes disc increments)."""
     gamma_mode: str = "sampled"
     """Step frequency: sampled (with the command), fixed, linear in L, heuristic, external (per
     world), or learned: the policy outputs gamma as an 11th action (docs/learned_gamma.md)."""
@@ -88,6 +90,12 @@ class CommandCfg:
     values (docs/RESULTS.md); a policy trained with the heuristic learns this wider range."""
     small_step: float = 0.1
     """Commands shorter than this [m] count as stepping in place for the progress reward."""
+    bank: str = ""
+    """bank: the recorded command walks, an ``.npz`` of ``command_bank.CommandBank``
+    (``tools/command_bank.py`` makes one from a planner's crossings)."""
+    bank_fraction: float = 0.5
+    """bank: share of episodes that walk a recorded walk; the others take disc increments
+    (``increment_length``), so that the random walks the policy learned from stay in its data."""
 
     def validate(self) -> None:
         if self.mode not in COMMAND_MODES:
@@ -109,6 +117,12 @@ class CommandCfg:
                 raise ValueError(f"commands.{name} must be non-negative, got {getattr(self, name)}")
         if not 0.05 <= self.fixed_swing_ratio <= 0.95:
             raise ValueError(f"commands.fixed_swing_ratio must be in [0.05, 0.95], got {self.fixed_swing_ratio}")
+        if not 0.0 <= self.bank_fraction <= 1.0:
+            raise ValueError(f"commands.bank_fraction must be in [0, 1], got {self.bank_fraction}")
+        if self.mode == "bank" and not self.bank:
+            raise ValueError("commands.mode bank needs commands.bank, a file of recorded walks (tools/command_bank.py)")
+        if self.mode == "bank" and not Path(self.bank).is_file():
+            raise ValueError(f"commands.bank {self.bank} not found (tools/command_bank.py makes one)")
         if not 0.0 < self.heuristic_avg_weight <= 1.0:
             raise ValueError(f"commands.heuristic_avg_weight must be in (0, 1], got {self.heuristic_avg_weight}")
 

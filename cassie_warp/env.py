@@ -14,6 +14,7 @@ import warp as wp
 from tensordict import TensorDict
 
 from cassie_warp import params, robot
+from cassie_warp.command_bank import CommandBank
 from cassie_warp.config import REWARD_TERMS, EnvCfg
 from cassie_warp.graph import GraphRunner
 from cassie_warp.kernels import actions as action_kernels
@@ -63,6 +64,8 @@ class CassieFootstepEnv(EnvReports, CommandInputs, VecEnv):
         self._torch_views()
         self._log_state = torch.zeros(4, device=self.device)
         self._step_runner = GraphRunner(self._step_body, self.wp_device, cfg.sim.use_cuda_graph)
+        if cfg.commands.mode == "bank":
+            self.set_command_bank(CommandBank.load(cfg.commands.bank))
         self.reset()
 
     # ------------------------------------------------------------------ set-up
@@ -221,6 +224,9 @@ class CassieFootstepEnv(EnvReports, CommandInputs, VecEnv):
                 sim.foot_pos,
                 b.constant_cmd,
                 b.sequence_cmd,
+                b.bank_cmd,
+                b.bank_len,
+                b.bank_foot,
                 b.external_gamma,
                 b.increment,
                 b.gamma_rule,
@@ -240,6 +246,7 @@ class CassieFootstepEnv(EnvReports, CommandInputs, VecEnv):
                 b.cmd_average,
                 b.target,
                 b.td_count,
+                b.bank_walk,
                 b.touchdown,
                 b.touchdown_pos,
                 b.step_error,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+import warp as wp
 
 from cassie_warp import params
 from cassie_warp.config import REWARD_TERMS
@@ -73,8 +74,8 @@ class EnvReports:
 
 
 class CommandInputs:
-    """Command inputs of ``CassieFootstepEnv`` (needs ``buf``, ``num_envs`` and ``cfg``); each takes
-    effect where its docstring says, never inside a captured step."""
+    """Command inputs of ``CassieFootstepEnv`` (needs ``buf``, ``num_envs``, ``cfg`` and
+    ``_step_runner``); each takes effect where its docstring says, never inside a captured step."""
 
     def set_command_length_max(self, length: float, band: float | None = None) -> None:
         """Cap the length of sampled training commands (graph-safe: read on the device); commands
@@ -95,6 +96,16 @@ class CommandInputs:
         s = min(table.shape[2], full.shape[2])
         full[:, :, :s] = table[:, :, :s]
         self.buf.sequence_cmd.assign(full)
+
+    def set_command_bank(self, bank) -> None:
+        """The recorded walks (``command_bank.CommandBank``) of the bank mode; each world picks one
+        at its next episode's first touchdown. The arrays are replaced, so a captured step is
+        captured again."""
+        with wp.ScopedDevice(self.buf.bank_walk.device):
+            self.buf.bank_cmd = wp.array(bank.commands, dtype=wp.vec2)
+            self.buf.bank_len = wp.array(bank.lengths, dtype=int)
+            self.buf.bank_foot = wp.array(bank.first_foot, dtype=int)
+        self._step_runner.invalidate()
 
     def set_command_rules(self, gamma_modes, increments) -> None:
         """Per-world gamma mode (names of config.GAMMA_MODES) and increment sizes: random_increment

@@ -7,7 +7,7 @@ from cassie_warp.config import REWARD_TERMS, EnvCfg
 from cassie_warp.kernels import commands, events, observations, rewards
 from cassie_warp.kernels.clock import vonmises_cdf_gain
 
-COMMAND_MODES = {"train": 0, "constant": 1, "sequence": 2, "random_increment": 3, "disc_increment": 4}
+COMMAND_MODES = {"train": 0, "constant": 1, "sequence": 2, "random_increment": 3, "disc_increment": 4, "bank": 5}
 GAMMA_MODES = {"sampled": 0, "fixed": 1, "linear": 2, "heuristic": 3, "external": 4, "learned": 5}
 
 
@@ -28,6 +28,7 @@ def command_params(cfg: EnvCfg) -> commands.CommandParams:
     p.gamma_mid, p.gamma_half = 0.5 * (c.gamma[0] + c.gamma[1]), 0.5 * (c.gamma[1] - c.gamma[0])
     p.ratio_mid, p.ratio_half = 0.5 * (c.swing_ratio[0] + c.swing_ratio[1]), 0.5 * (c.swing_ratio[1] - c.swing_ratio[0])
     p.cycle_steps, p.policy_dt = cfg.clock.cycle_steps, cfg.sim.policy_dt
+    p.bank_fraction = c.bank_fraction
     return p
 
 

@@ -35,6 +35,10 @@ class EnvBuffers:
     # External command inputs (evaluation)
     constant_cmd: wp.array  # (N,) vec2 command of the constant mode; initial command of driven modes
     sequence_cmd: wp.array  # (N, 2, SEQUENCE_CAPACITY) vec2 per-foot command table of the sequence mode
+    bank_cmd: wp.array  # (B, S) vec2 the bank mode's recorded walks (command_bank.CommandBank), shared by all worlds
+    bank_len: wp.array  # (B,) int commands in each walk
+    bank_foot: wp.array  # (B,) int foot whose touchdown issued each walk's first command
+    bank_walk: wp.array  # (N, 3) int each world's walk, index of its first entry (touchdowns), mirrored
     external_gamma: wp.array  # (N,) gamma of the external gamma mode
     external_ratio: wp.array  # (N,) swing ratio of the external gamma mode
     increment: wp.array  # (N,) vec2: random_increment, half-widths (L [m], theta [rad]) of dU; disc_increment, (radius [m], unused)
@@ -78,6 +82,10 @@ class EnvBuffers:
         per_term = {"terms", "episode_terms"}
         shaped = {
             "sequence_cmd": wp.zeros((n, 2, SEQUENCE_CAPACITY), dtype=wp.vec2),
+            "bank_cmd": wp.zeros((1, 1), dtype=wp.vec2),
+            "bank_len": wp.ones(1, dtype=int),
+            "bank_foot": wp.zeros(1, dtype=int),
+            "bank_walk": wp.zeros((n, 3), dtype=int),
             "stats": wp.zeros(4, dtype=int),
             "step_error_sum": wp.zeros(1, dtype=float),
             "near_cap": wp.zeros(2, dtype=float),

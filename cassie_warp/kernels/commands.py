@@ -24,6 +24,9 @@ MODE_CONSTANT = wp.constant(1)
 MODE_SEQUENCE = wp.constant(2)
 MODE_RANDOM_INCREMENT = wp.constant(3)
 MODE_DISC_INCREMENT = wp.constant(4)
+MODE_BANK = wp.constant(5)
+# Candidate entries a bank world draws when its walk runs out, keeping the one nearest its last command.
+BANK_CHAIN_DRAWS = wp.constant(8)
 GAMMA_SAMPLED = wp.constant(0)
 GAMMA_FIXED = wp.constant(1)
 GAMMA_LINEAR = wp.constant(2)
@@ -59,6 +62,7 @@ class CommandParams:
     ratio_half: float
     cycle_steps: float
     policy_dt: float
+    bank_fraction: float
 
 
 @wp.func
@@ -163,6 +167,70 @@ def disc_increment_command(previous: wp.vec2, radius: float, rng: wp.uint32, p: 
 
 
 @wp.func
+def bank_entry(bank_cmd: wp.array2d[wp.vec2], row: int, k: int, mirror: int) -> wp.vec2:
+    """Entry ``k`` of walk ``row``, reflected across the heading where ``mirror`` (feet swapped)."""
+    c = bank_cmd[row, k]
+    if mirror != 0:
+        c = wp.vec2(c[0], -c[1])
+    return c
+
+
+@wp.func
+def bank_command(
+    world: int,
+    foot: int,
+    index: int,
+    previous: wp.vec2,
+    increment: wp.vec2,
+    rng: wp.uint32,
+    p: CommandParams,
+    bank_cmd: wp.array2d[wp.vec2],
+    bank_len: wp.array[int],
+    bank_foot: wp.array[int],
+    bank_walk: wp.array2d[int],
+):
+    """The command of the episode's touchdown ``index`` (both feet counted) in the bank mode, and
+    the advanced random state.
+
+    ``bank_walk[world]`` = (walk, index of its first entry, mirrored). The first touchdown of an
+    episode picks a walk with probability ``bank_fraction`` and starts it at its first entry,
+    mirrored where that entry belongs to the other foot; otherwise the episode takes disc
+    increments (walk -1). A walk that runs out continues at the entry, among a few drawn, whose
+    command lies nearest the previous one, so that the change stays like the walks' own."""
+    if index == 0:
+        bank_walk[world, 0] = -1
+        if wp.randf(rng) < p.bank_fraction:
+            row = wp.randi(rng, 0, bank_cmd.shape[0])
+            bank_walk[world, 0] = row
+            bank_walk[world, 1] = 0
+            bank_walk[world, 2] = wp.where(bank_foot[row] != foot, 1, 0)
+    row = bank_walk[world, 0]
+    command = previous
+    if row < 0:
+        command, rng = disc_increment_command(previous, increment[0], rng, p)
+    else:
+        k = index - bank_walk[world, 1]
+        mirror = bank_walk[world, 2]
+        if k >= bank_len[row]:
+            best = float(1.0e9)
+            for _ in range(BANK_CHAIN_DRAWS):
+                r = wp.randi(rng, 0, bank_cmd.shape[0])
+                j = wp.randi(rng, 0, bank_len[r])
+                m = wp.where((bank_foot[r] + j) % 2 != foot, 1, 0)
+                gap = wp.length(command_point(bank_entry(bank_cmd, r, j, m)) - command_point(previous))
+                if gap < best:
+                    best = gap
+                    row = r
+                    k = j
+                    mirror = m
+            bank_walk[world, 0] = row
+            bank_walk[world, 1] = index - k
+            bank_walk[world, 2] = mirror
+        command = bank_entry(bank_cmd, row, k, mirror)
+    return command, rng
+
+
+@wp.func
 def next_command(
     world: int,
     foot: int,
@@ -174,6 +242,11 @@ def next_command(
     constant_cmd: wp.array[wp.vec2],
     sequence_cmd: wp.array3d[wp.vec2],
     sequence_index: int,
+    bank_cmd: wp.array2d[wp.vec2],
+    bank_len: wp.array[int],
+    bank_foot: wp.array[int],
+    bank_walk: wp.array2d[int],
+    bank_index: int,
 ):
     """The command a touchdown issues, and the advanced random state."""
     command = pending
@@ -186,6 +259,8 @@ def next_command(
         command, rng = increment_command(previous, increment, rng, p)
     elif p.mode == MODE_DISC_INCREMENT:
         command, rng = disc_increment_command(previous, increment[0], rng, p)
+    elif p.mode == MODE_BANK:
+        command, rng = bank_command(world, foot, bank_index, previous, increment, rng, p, bank_cmd, bank_len, bank_foot, bank_walk)
     return command, rng
 
 
@@ -201,6 +276,9 @@ def clock_and_commands(
     foot_pos_in: wp.array2d[wp.vec3],
     constant_cmd_in: wp.array[wp.vec2],
     sequence_cmd_in: wp.array3d[wp.vec2],
+    bank_cmd_in: wp.array2d[wp.vec2],
+    bank_len_in: wp.array[int],
+    bank_foot_in: wp.array[int],
     external_gamma_in: wp.array[float],
     increment_in: wp.array[wp.vec2],
     gamma_rule_in: wp.array[int],
@@ -219,6 +297,7 @@ def clock_and_commands(
     cmd_average: wp.array[wp.vec2],
     target: wp.array2d[wp.vec2],
     td_count: wp.array2d[int],
+    bank_walk: wp.array2d[int],
     # Out:
     touchdown_out: wp.array2d[int],
     touchdown_pos_out: wp.array2d[wp.vec2],
@@ -274,6 +353,11 @@ def clock_and_commands(
             constant_cmd_in,
             sequence_cmd_in,
             td_count[w, foot],
+            bank_cmd_in,
+            bank_len_in,
+            bank_foot_in,
+            bank_walk,
+            td_count[w, 0] + td_count[w, 1],
         )
         td_count[w, foot] = td_count[w, foot] + 1
         rule = gamma_rule_in[w]

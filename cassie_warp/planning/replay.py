@@ -17,11 +17,12 @@ import math
 import numpy as np
 
 
-def logged_commands(result, first_call: int, heading: float = 0.0) -> list[list[tuple[float, float]]]:
-    """Per world of ``result`` (an ``execute.CrossingResult``), the commands (L [m], theta [rad])
-    its controller issued, in order: one per touchdown from index ``first_call`` (the first the
-    controller saw: ``CrossingCfg.warmup_touchdowns``) up to the last whose foot touched down
-    again. ``heading`` [rad] is the walks' reference heading (the crossings face +x)."""
+def logged_walks(result, first_call: int, heading: float = 0.0) -> list[tuple[int, list[tuple[float, float]]]]:
+    """Per world of ``result`` (an ``execute.CrossingResult``), the foot of its first call (0 left,
+    1 right; -1 for a world with none) and the commands (L [m], theta [rad]) its controller issued,
+    in order: one per touchdown from index ``first_call`` (the first the controller saw:
+    ``CrossingCfg.warmup_touchdowns``) up to the last whose foot touched down again. ``heading``
+    [rad] is the walks' reference heading (the crossings face +x)."""
     c, s = math.cos(heading), math.sin(heading)
     out = []
     for tds in result.touchdowns:
@@ -34,8 +35,13 @@ def logged_commands(result, first_call: int, heading: float = 0.0) -> list[list[
             dx, dy = t[k + 1 + later[0], 3:5] - t[k, 1:3]
             x, y = c * dx + s * dy, -s * dx + c * dy
             seq.append((math.hypot(x, y), math.atan2(y, x)))
-        out.append(seq)
+        out.append((int(t[first_call, 0]) if seq else -1, seq))
     return out
+
+
+def logged_commands(result, first_call: int, heading: float = 0.0) -> list[list[tuple[float, float]]]:
+    """The commands of ``logged_walks``, without the feet."""
+    return [seq for _, seq in logged_walks(result, first_call, heading)]
 
 
 class ReplayController:

@@ -123,3 +123,87 @@ def test_near_cap_statistics_count_only_commands_close_to_the_cap():
     count, err = b.near_cap.numpy()
     assert count == near.sum() and err == pytest.approx(0.3 * near.sum(), rel=1e-5)
     assert b.stats.numpy()[3] == n - 1 and b.touchdown.numpy()[-1].sum() == 0
+
+
+def _bank_walks(n: int, fraction: float, steps: int, seed: int = 7):
+    """Worlds on a two-walk bank from phase 0 (the left foot lands first) with the clock at gamma 1;
+    per world, the (foot, command) each touchdown issued, and the stage's buffers."""
+    from cassie_warp.command_bank import CommandBank
+
+    cfg = EnvCfg()
+    cfg.commands.mode, cfg.commands.bank_fraction = "bank", fraction
+    p = make_params(cfg)
+    bank = CommandBank.from_walks([(0, [(0.3, 0.1), (0.31, 0.2), (0.32, 0.3)]), (1, [(0.5, -0.2), (0.51, -0.3)])])
+    b = EnvBuffers.allocate(n, 10)
+    b.bank_cmd = wp.array(bank.commands, dtype=wp.vec2)
+    b.bank_len = wp.array(bank.lengths, dtype=int)
+    b.bank_foot = wp.array(bank.first_foot, dtype=int)
+    b.increment.fill_(wp.vec2(0.3, 0.0))
+    b.gamma.fill_(1.0)
+    b.phase.fill_(0.999)
+    issued = [[] for _ in range(n)]
+    walks = []
+    for step in range(steps):
+        run_stage(p, b, wp.zeros((n, 2), dtype=wp.vec3), step, seed)
+        td, cmd = b.touchdown.numpy(), b.last_cmd.numpy()
+        for w, foot in zip(*np.nonzero(td)):
+            issued[w].append((int(foot), cmd[w].copy()))
+        if step == 0:
+            walks = b.bank_walk.numpy().copy()
+    return bank, issued, walks, b
+
+
+def test_bank_walks_its_picked_walk_in_order_mirrored_for_the_other_foot():
+    bank, issued, walks, _ = _bank_walks(200, 1.0, 46)
+    assert set(walks[:, 0]) == {0, 1} and np.all(walks[:, 1] == 0)
+    assert 0.35 < np.mean(walks[:, 0] == 1) < 0.65
+    for w, (row, _, mirror) in enumerate(walks):
+        feet = [f for f, _ in issued[w]]
+        assert feet[:3] == [0, 1, 0]
+        # Walk 1 starts on the right foot, so a world whose left foot lands first walks it mirrored.
+        assert mirror == (row == 1)
+        expected = bank.commands[row, : bank.lengths[row]].copy()
+        if mirror:
+            expected[:, 1] *= -1
+        got = np.array([c for _, c in issued[w][: bank.lengths[row]]])
+        assert np.allclose(got, expected, atol=1e-6)
+
+
+def test_bank_continues_a_finished_walk_at_an_entry_near_its_last_command():
+    bank, issued, _, b = _bank_walks(300, 1.0, 76)
+    entries = {}
+    for row in range(2):
+        for j in range(bank.lengths[row]):
+            for mirror in (0, 1):
+                foot = (bank.first_foot[row] + j + mirror) % 2
+                c = bank.commands[row, j] * (1, -1 if mirror else 1)
+                entries.setdefault(foot, []).append(c)
+    def point(c):
+        return c[0] * np.array([np.cos(c[1]), np.sin(c[1])])
+
+    chained, baseline = [], []
+    for w in range(len(issued)):
+        seq = issued[w]
+        assert len(seq) >= 5
+        for k in range(1, len(seq)):
+            foot, c = seq[k]
+            # Every command is a bank entry of the foot that issued it.
+            assert min(np.abs(c - e).max() for e in entries[foot]) < 1e-6
+            gap = np.linalg.norm(point(c) - point(seq[k - 1][1]))
+            chained.append(gap)
+            baseline.append(np.mean([np.linalg.norm(point(e) - point(seq[k - 1][1])) for e in entries[foot]]))
+    assert np.mean(chained) < 0.6 * np.mean(baseline)
+    assert np.all(b.bank_walk.numpy()[:, 1] > 0)  # every world went past its first walk
+
+
+def test_bank_fraction_leaves_the_other_episodes_on_disc_increments():
+    bank, issued, walks, _ = _bank_walks(400, 0.25, 2)
+    on_bank = walks[:, 0] >= 0
+    assert 0.18 < on_bank.mean() < 0.32
+    first = np.array([issued[w][0][1] for w in range(400)])
+    flat = bank.commands.reshape(-1, 2)
+    entries = np.concatenate([flat, flat * (1, -1)])
+    in_bank = np.array([np.abs(entries - c).max(axis=1).min() < 1e-6 for c in first])
+    assert np.array_equal(in_bank, on_bank)
+    # Off the bank the first command moves the zero command within the disc's 0.3 m.
+    assert np.all(first[~on_bank][:, 0] <= 0.3 + 1e-5)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from cassie_warp.planning.execute import OFF_STONE, SUCCESS, CrossingResult
-from cassie_warp.planning.replay import ReplayController, logged_commands
+from cassie_warp.planning.replay import ReplayController, logged_commands, logged_walks
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -54,3 +54,41 @@ def test_tool_refuses_a_folder_without_a_log(tmp_path):
     cmd = [sys.executable, str(tool), "--runs", str(tmp_path), "--policy", "x.pt", "--device", "cpu"]
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert res.returncode != 0 and "not found" in res.stderr
+
+
+def test_logged_walks_start_on_the_first_calls_foot():
+    cmds = [(0.4, 0.1), (0.35, -0.2), (0.5, 0.0), (0.3, 0.3)]
+    rows = walk(cmds)
+    result = CrossingResult(np.array([SUCCESS, OFF_STONE]), [rows, rows[:2]])
+    (foot0, seq0), (foot1, seq1) = logged_walks(result, first_call=1)
+    assert foot0 == 1 and len(seq0) == 3 and (foot1, seq1) == (-1, [])
+
+
+def test_bank_tool_keeps_the_chosen_controllers_walks(tmp_path):
+    import json
+
+    from cassie_warp.command_bank import CommandBank
+    from cassie_warp.planning.stones import StoneFieldCfg
+
+    cmds = [(0.4, 0.1), (0.35, -0.2), (0.5, 0.0), (0.3, 0.3)]
+    run = tmp_path / "run"
+    run.mkdir()
+    config = {"stones": vars(StoneFieldCfg(density=1.0, gap=0.1)), "crossing": {"warmup_touchdowns": 0}, "seed": 0}
+    (run / "metrics.json").write_text(json.dumps({"config": config}))
+    logs = {}
+    for name, n in (("planner", 2), ("greedy", 1)):
+        rows = [(w, *r) for w in range(n) for r in walk(cmds)]
+        logs[f"{name}_d1_g0.1"] = np.array(rows, np.float32)
+        logs[f"{name}_d1_g0.1_outcome"] = np.array([SUCCESS] * n, np.int8)
+    np.savez(run / "touchdowns.npz", **logs)
+    tool = REPO / "tools" / "command_bank.py"
+    out = tmp_path / "bank.npz"
+    res = subprocess.run([sys.executable, str(tool), "--runs", str(run), str(tmp_path), "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert "2 walks, 8 commands from 1 folders" in res.stdout and f"skipped {tmp_path}" in res.stdout
+    bank = CommandBank.load(out)
+    # Warm-up 0: the controller's first call is the first touchdown, the left foot's.
+    np.testing.assert_allclose(bank.commands[0], cmds, atol=1e-5)
+    assert bank.first_foot.tolist() == [0, 0] and bank.source["walks_by_condition"] == {"planner_d1_g0.1": 2}
+    res = subprocess.run([sys.executable, str(tool), "--runs", str(run), "--out", str(out), "--min-commands", "5"], capture_output=True, text=True, timeout=300)
+    assert res.returncode != 0 and "no planner walk of 5+ commands" in res.stderr
