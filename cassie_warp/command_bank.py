@@ -69,11 +69,10 @@ class CommandBank:
     def summary(self) -> dict:
         """Counts and the spread of lengths, directions and command-to-command changes."""
         used = np.arange(self.commands.shape[1])[None, :] < self.lengths[:, None]
-        flat = self.commands[used]
-        points = np.stack([flat[:, 0] * np.cos(flat[:, 1]), flat[:, 0] * np.sin(flat[:, 1])], axis=1)
-        within = used[:, 1:] & used[:, :-1]
-        xy = np.stack([self.commands[..., 0] * np.cos(self.commands[..., 1]), self.commands[..., 0] * np.sin(self.commands[..., 1])], -1)
-        change = np.linalg.norm(np.diff(xy, axis=1), axis=-1)[within]
+        length, angle = self.commands[..., 0], self.commands[..., 1]
+        xy = np.stack([length * np.cos(angle), length * np.sin(angle)], axis=-1)
+        flat, points = self.commands[used], xy[used]
+        change = np.linalg.norm(np.diff(xy, axis=1), axis=-1)[used[:, 1:]]
         return {
             "walks": int(len(self.lengths)),
             "commands": self.num_commands,
@@ -83,7 +82,6 @@ class CommandBank:
             "angle_deg_q10_50_90": _deciles(np.degrees(flat[:, 1])),
             "change_m_q10_50_90": _deciles(change),
         }
-
 
     def save(self, path: str | Path) -> None:
         """Written to a temporary file and moved into place, so that no half-written bank is left."""
