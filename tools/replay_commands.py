@@ -45,9 +45,17 @@ class Args:
     """Also print the libraries' messages."""
 
 
-def miss_stats(misses) -> dict:
+TAIL_MISSES = (0.1, 0.2)
+"""Misses [m] whose share is reported: the walks on a field end mostly on misses this large."""
+
+
+def miss_stats(misses) -> dict | None:
     m = np.asarray(misses, dtype=np.float64)
-    return {"mean": float(m.mean()), "q90": float(np.quantile(m, 0.9)), "touchdowns": len(m)} if len(m) else None
+    if not len(m):
+        return None
+    stats = {"mean": float(m.mean()), "q90": float(np.quantile(m, 0.9)), "q99": float(np.quantile(m, 0.99))}
+    stats |= {f"over_{t:g}m": float(np.mean(m > t)) for t in TAIL_MISSES}
+    return stats | {"touchdowns": len(m)}
 
 
 def main(args: Args) -> dict:
@@ -103,7 +111,8 @@ def main(args: Args) -> dict:
     for side in ("logged", "replayed"):
         s = report[side]
         if s is not None:
-            print(f"{side}: mean miss {s['mean']:.3f} m, q90 {s['q90']:.3f} m over {s['touchdowns']} touchdowns")
+            tails = ", ".join(f"{100 * s[f'over_{t:g}m']:.1f} % over {t:g} m" for t in TAIL_MISSES)
+            print(f"{side}: mean miss {s['mean']:.3f} m, q90 {s['q90']:.3f} m, {tails}, over {s['touchdowns']} touchdowns")
     print("replays: " + ", ".join(f"{v} {k}" for k, v in report["replay_outcomes"].items()))
     if args.out is not None:
         atomic_write_json(args.out, report)

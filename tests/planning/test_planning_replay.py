@@ -92,3 +92,17 @@ def test_bank_tool_keeps_the_chosen_controllers_walks(tmp_path):
     assert bank.first_foot.tolist() == [0, 0] and bank.source["walks_by_condition"] == {"planner_d1_g0.1": 2}
     res = subprocess.run([sys.executable, str(tool), "--runs", str(run), "--out", str(out), "--min-commands", "5"], capture_output=True, text=True, timeout=300)
     assert res.returncode != 0 and "no planner walk of 5+ commands" in res.stderr
+
+
+def test_tool_miss_stats_count_the_tail():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("replay_commands", REPO / "tools" / "replay_commands.py")
+    tool = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault(spec.name, tool)  # its dataclass looks its module up there
+    spec.loader.exec_module(tool)
+    misses = [0.01] * 16 + [0.15, 0.15, 0.3, 0.4]
+    s = tool.miss_stats(misses)
+    assert s["touchdowns"] == 20 and s["over_0.1m"] == 0.2 and s["over_0.2m"] == 0.1
+    np.testing.assert_allclose(s["mean"], np.mean(misses))
+    assert 0.3 < s["q99"] <= 0.4 and tool.miss_stats([]) is None
