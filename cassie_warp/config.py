@@ -157,6 +157,13 @@ class RewardCfg:
     """Decay of the sparse step reward per metre of step error. The progress term pays about
     6 per metre a straight step lands long; the paper's decay of 2 takes back at most 6, so
     overshooting never costs and training drifts to ever longer steps (docs/RESULTS.md)."""
+    step_tail_slope: float = 0.0
+    """Where positive, a clock touchdown also costs this per metre of step error beyond
+    ``step_tail_start``, inside the step reward (same column, same weight). exp(-10 f) flattens
+    in its tail: halving a 0.2 m miss earns less than removing a 0.05 m one, and walks over
+    stepping stones end on misses of 0.1 m and more (docs/planning.md, "How the walks end")."""
+    step_tail_start: float = 0.05
+    """Step error [m] beyond which ``step_tail_slope`` applies."""
     progress_gain: float = 100.0
     """The progress term is this times the distance gained toward the target in one policy step [m]."""
     progress_charges_jump: bool = True

@@ -38,6 +38,7 @@ def reward_params(cfg: EnvCfg, substeps: int) -> rewards.RewardParams:
     p.weights = rewards.vec10(*[getattr(r, name) for name in REWARD_TERMS])
     p.force_scale, p.speed_scale = r.force_scale, r.speed_scale
     p.step_error_scale, p.progress_gain = r.step_error_scale, r.progress_gain
+    p.step_tail_start, p.step_tail_slope = r.step_tail_start, r.step_tail_slope
     p.progress_charges_jump = int(r.progress_charges_jump)
     p.step_per_time = int(r.step_per_time and cfg.commands.gamma_mode == "learned")
     p.small_step, p.kappa_gain = cfg.commands.small_step, vonmises_cdf_gain(cfg.clock.kappa)

@@ -163,3 +163,23 @@ def test_the_observed_command_is_the_point_the_step_reward_scores():
             assert env._terms[w, REWARD_TERMS.index("step")].item() == pytest.approx(expected, rel=1e-5)
             rewarded += 1
     assert checked >= 2 and rewarded >= 4
+
+
+def test_step_tail_charges_the_misses_beyond_its_start():
+    from cassie_warp.config import REWARD_TERMS
+
+    env = small_env(2, **{"sim.test_stand": True, "rewards.step_tail_slope": 10.0, "rewards.step_tail_start": 0.02})
+    zeros = torch.zeros(2, env.num_actions)
+    cfg = env.cfg.rewards
+    charged = 0
+    for _ in range(80):
+        env.step(zeros)
+        td = env.buf.touchdown.numpy()
+        if len(np.argwhere(td)) == 1:
+            w, f = np.argwhere(td)[0]
+            error = env.buf.step_error.numpy()[w, f]
+            tail = cfg.step_tail_slope * max(error - cfg.step_tail_start, 0.0)
+            expected = cfg.step * (np.exp(-cfg.step_error_scale * error) - tail)
+            assert env._terms[w, REWARD_TERMS.index("step")].item() == pytest.approx(expected, rel=1e-5, abs=1e-5)
+            charged += tail > 0
+    assert charged >= 2

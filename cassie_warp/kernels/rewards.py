@@ -33,6 +33,8 @@ class RewardParams:
     force_scale: float
     speed_scale: float
     step_error_scale: float
+    step_tail_start: float
+    step_tail_slope: float
     progress_gain: float
     progress_charges_jump: int
     step_per_time: int
@@ -108,6 +110,14 @@ def step_term(touchdown: int, step_error: float, scale: float) -> float:
     if touchdown == 0:
         return 0.0
     return wp.exp(-scale * step_error)
+
+
+@wp.func
+def step_tail_term(touchdown: int, step_error: float, start: float, slope: float) -> float:
+    """-slope (f - start) at a clock touchdown whose step error f [m] exceeds ``start``; else 0."""
+    if touchdown == 0:
+        return 0.0
+    return -slope * wp.max(step_error - start, 0.0)
 
 
 @wp.kernel
@@ -197,9 +207,13 @@ def compute_rewards(
         p.progress_charges_jump,
     )
     prev_mid_target[w] = mid
-    terms[T_STEP] = step_term(touchdown_in[w, 0], step_error_in[w, 0], p.step_error_scale) + step_term(
-        touchdown_in[w, 1], step_error_in[w, 1], p.step_error_scale
-    )
+    step_sum = float(0.0)
+    for foot in range(2):
+        landed = touchdown_in[w, foot]
+        miss = step_error_in[w, foot]
+        step_sum += step_term(landed, miss, p.step_error_scale)
+        step_sum += step_tail_term(landed, miss, p.step_tail_start, p.step_tail_slope)
+    terms[T_STEP] = step_sum
     if p.step_per_time != 0:
         # gamma_in still holds the gamma of the half cycle this touchdown ends (the clock takes a
         # learned gamma in the step after), and touchdowns come gamma times as often.

@@ -161,3 +161,21 @@ def test_charged_jumps_make_overshoot_earn_no_progress(stride):
     # In the paper's form, past about 0.15 m the step reward flattens faster than progress grows:
     # a policy already that far long gains by stepping longer still.
     assert straight_walk_return(0.3, cfg.step_error_scale, stride) > straight_walk_return(0.15, cfg.step_error_scale, stride)
+
+
+@pytest.mark.parametrize("error,start,slope", [(0.0, 0.05, 10.0), (0.05, 0.05, 10.0), (0.2, 0.05, 10.0), (0.3, 0.1, 4.0)])
+def test_step_tail(error, start, slope):
+    expected = -slope * max(error - start, 0.0)
+    assert rewards.step_tail_term(1, error, start, slope) == pytest.approx(expected, abs=1e-6)
+    assert rewards.step_tail_term(0, error, start, slope) == 0.0
+
+
+def test_step_tail_makes_the_large_misses_count():
+    def step(error, slope):
+        return rewards.step_term(1, error, 10.0) + rewards.step_tail_term(1, error, 0.05, slope)
+
+    # exp(-10 f) alone pays more for removing a 5 cm miss than for halving a 20 cm one.
+    assert step(0.1, 0.0) - step(0.2, 0.0) < step(0.0, 0.0) - step(0.05, 0.0)
+    assert step(0.1, 10.0) - step(0.2, 10.0) > step(0.0, 10.0) - step(0.05, 10.0)
+    assert step(0.04, 10.0) == pytest.approx(step(0.04, 0.0), abs=1e-6)
+
