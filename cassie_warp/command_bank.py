@@ -12,7 +12,6 @@ policy trains on the command sequences a footstep planner issues rather than on 
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -85,13 +84,10 @@ class CommandBank:
 
     def save(self, path: str | Path) -> None:
         """Written to a temporary file and moved into place, so that no half-written bank is left."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez_compressed(
-            tmp, commands=self.commands, lengths=self.lengths, first_foot=self.first_foot, source=json.dumps(self.source)
-        )
-        os.replace(tmp, path)
+        from cassie_warp.rl import atomic_savez
+
+        source = np.array(json.dumps(self.source))
+        atomic_savez(path, commands=self.commands, lengths=self.lengths, first_foot=self.first_foot, source=source)
 
     @classmethod
     def load(cls, path: str | Path) -> CommandBank:

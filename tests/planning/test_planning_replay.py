@@ -95,12 +95,9 @@ def test_bank_tool_keeps_the_chosen_controllers_walks(tmp_path):
 
 
 def test_tool_miss_stats_count_the_tail():
-    import importlib.util
+    from helpers import load_script
 
-    spec = importlib.util.spec_from_file_location("replay_commands", REPO / "tools" / "replay_commands.py")
-    tool = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault(spec.name, tool)  # its dataclass looks its module up there
-    spec.loader.exec_module(tool)
+    tool = load_script("replay_commands_tool", REPO / "tools" / "replay_commands.py")
     misses = [0.01] * 16 + [0.15, 0.15, 0.3, 0.4]
     s = tool.miss_stats(misses)
     assert s["touchdowns"] == 20 and s["over_0.1m"] == 0.2 and s["over_0.2m"] == 0.1
