@@ -4,7 +4,8 @@ Groups crossing-evaluation folders (``tasks/plan.py evaluate --out``) by name, l
 ``_seed<n>`` (``bank100_8046_seed12`` belongs to ``bank100_8046``; with folders from several
 parents, ``h100/bank100_8046``), and keeps the seeds that every group walked. Per group: the fields crossed, the share of aimed touchdowns that ended a walk off a
 stone, the mean miss and the shares of misses over each ``--tail`` threshold, and the walks that
-ended off a stone binned by their last miss. Then every group against the baseline, seed by seed
+ended off a stone binned by their last miss, and how often a miss over the first threshold is
+followed by another (misses come in runs). Then every group against the baseline, seed by seed
 on the same fields: the mean difference in fields crossed and in mean miss, each with its standard
 error, and on how many seeds it was better. The walks of one seed are chaotic, so a checkpoint run
 twice differs too: read a difference against its standard error, not alone.
@@ -54,11 +55,12 @@ def seed_walks(crossing) -> dict:
     from cassie_warp.planning.execute import OFF_STONE, SUCCESS
 
     result, skip = crossing.result, crossing.skip
-    misses, last = [], []
+    misses, last, pairs = [], [], []
     for w, rows in enumerate(result.touchdowns):
         aimed = np.asarray(rows, dtype=np.float64).reshape(-1, 5)[skip:]
         miss = np.hypot(aimed[:, 1] - aimed[:, 3], aimed[:, 2] - aimed[:, 4])
         misses.append(miss)
+        pairs.append(np.stack([miss[:-1], miss[1:]], axis=1) if len(miss) > 1 else np.zeros((0, 2)))
         if result.outcome[w] == OFF_STONE and len(miss):
             last.append(miss[-1])
     return {
@@ -67,6 +69,7 @@ def seed_walks(crossing) -> dict:
         "off_stone": int(np.sum(result.outcome == OFF_STONE)),
         "misses": np.concatenate(misses) if misses else np.zeros(0),
         "last_misses": np.asarray(last),
+        "pairs": np.concatenate(pairs) if pairs else np.zeros((0, 2)),
     }
 
 
@@ -99,6 +102,8 @@ def totals(per_seed: dict, seeds, tail) -> dict:
     walks = [per_seed[s] for s in seeds]
     misses = np.concatenate([w["misses"] for w in walks])
     last = np.concatenate([w["last_misses"] for w in walks])
+    pairs = np.concatenate([w["pairs"] for w in walks])
+    big = pairs[:, 0] > tail[0]
     edges = [0.0, *tail, np.inf]
     return {
         "fields": sum(w["fields"] for w in walks),
@@ -112,6 +117,15 @@ def totals(per_seed: dict, seeds, tail) -> dict:
             {"miss_m": [lo, None if np.isinf(hi) else hi], "walks": int(np.sum((last >= lo) & (last < hi)))}
             for lo, hi in zip(edges[:-1], edges[1:])
         ],
+        # Misses come in runs: how often the next aimed touchdown misses by over tail[0] after one
+        # that did and after one that did not.
+        "next_over_after": {
+            "over": {"pairs": int(big.sum()), "share": float(np.mean(pairs[big, 1] > tail[0])) if big.any() else None},
+            "not_over": {
+                "pairs": int((~big).sum()),
+                "share": float(np.mean(pairs[~big, 1] > tail[0])) if (~big).any() else None,
+            },
+        },
         "crossed_per_seed": [w["crossed"] for w in walks],
     }
 
@@ -161,17 +175,22 @@ def print_report(report: dict, tail) -> None:
         bins = " / ".join(f"{b['miss_m'][0]:g}–{b['miss_m'][1]:g}" if b["miss_m"][1] is not None else f"≥ {b['miss_m'][0]:g}"
                           for b in next(iter(cond["groups"].values()))["last_miss_bins"])
         print(f"| group | crossed | ended a walk | mean miss | {over} | walks ending by last miss [m] ({bins}) "
-              f"| crossed, per seed vs baseline | mean miss [mm], per seed vs baseline |")
-        print("|---" * (7 + len(tail)) + "|")
+              f"| next miss over {tail[0]:g} m, after one over / not | crossed, per seed vs baseline "
+              f"| mean miss [mm], per seed vs baseline |")
+        print("|---" * (8 + len(tail)) + "|")
         for name, g in cond["groups"].items():
             shares = " | ".join(f"{100 * g['over_m'][f'{t:g}']:.2f} %" for t in tail)
             ends = " / ".join(str(b["walks"]) for b in g["last_miss_bins"])
             vs = g.get("against_baseline")
             c = "—" if vs is None else f"{pm(vs['crossed'])} ({vs['crossed']['above']} above, {vs['crossed']['below']} below)"
             m = "—" if vs is None else f"{pm(vs['miss_mean_m'], 1000, 1)} ({vs['miss_mean_m']['below']} smaller)"
+            nxt = " / ".join(
+                "n/a" if g["next_over_after"][k]["share"] is None else f"{100 * g['next_over_after'][k]['share']:.1f} %"
+                for k in ("over", "not_over")
+            )
             print(f"| {name} | {g['crossed']} of {g['fields']} ({100 * g['crossed'] / g['fields']:.1f} %) "
                   f"| {100 * g['ended_share']:.2f} % of {g['aimed_touchdowns']} | {g['miss_mean_m']:.4f} m | {shares} "
-                  f"| {ends} | {c} | {m} |")
+                  f"| {ends} | {nxt} | {c} | {m} |")
 
 
 def main(args: Args) -> dict:

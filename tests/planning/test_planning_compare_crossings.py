@@ -88,3 +88,18 @@ def test_refusals(runs):
     assert res.returncode != 0 and "already has seed 0" in res.stderr
     res = run_tool("--runs", runs / "missing_seed0")
     assert res.returncode != 0 and "not found" in res.stderr
+
+
+def test_misses_in_runs_are_counted_by_the_miss_before(tmp_path):
+    # Aimed misses 0.15, 0.12, 0.0, 0.2, 0.3: after a miss over 0.1 m the next is over it 2 of 3
+    # times; after the one under, 1 of 1.
+    write_run(tmp_path / "c_seed0", [walk(0.15, 0.12, 0.0, 0.2, 0.3)], [SUCCESS])
+    write_run(tmp_path / "d_seed0", [walk(0.0)], [SUCCESS])
+    res = run_tool("--runs", tmp_path / "c_seed0", tmp_path / "d_seed0", "--out", tmp_path / "cmp.json")
+    assert res.returncode == 0, res.stderr
+    groups = json.loads((tmp_path / "cmp.json").read_text())["conditions"]["d1_g0.1"]["groups"]
+    after = groups["c"]["next_over_after"]
+    assert after["over"]["pairs"] == 3 and after["over"]["share"] == pytest.approx(2 / 3)
+    assert after["not_over"] == {"pairs": 1, "share": 1.0}
+    assert groups["d"]["next_over_after"]["over"] == {"pairs": 0, "share": None}
+    assert "| c | 1 of 1 (100.0 %) |" in res.stdout and "66.7 % / 100.0 %" in res.stdout
