@@ -2,13 +2,14 @@
 
 Groups crossing-evaluation folders (``tasks/plan.py evaluate --out``) by name, less a trailing
 ``_seed<n>`` (``bank100_8046_seed12`` belongs to ``bank100_8046``; with folders from several
-parents, ``h100/bank100_8046``), and keeps the seeds that every group walked. Per group: the fields crossed, the share of aimed touchdowns that ended a walk off a
-stone, the mean miss and the shares of misses over each ``--tail`` threshold, and the walks that
-ended off a stone binned by their last miss, and how often a miss over the first threshold is
-followed by another (misses come in runs). Then every group against the baseline, seed by seed
-on the same fields: the mean difference in fields crossed and in mean miss, each with its standard
-error, and on how many seeds it was better. The walks of one seed are chaotic, so a checkpoint run
-twice differs too: read a difference against its standard error, not alone.
+parents, ``h100/bank100_8046``), and keeps the seeds that every group walked. Per group: the
+fields crossed; the share of aimed touchdowns that ended a walk off a stone; the mean miss and the
+shares of misses over each ``--tail`` threshold; the walks that ended off a stone, binned by their
+last miss; and how often a miss over the first threshold is followed by another (misses come in
+runs). Then every group against the baseline, seed by seed on the same fields: the mean
+difference in fields crossed and in mean miss, each with its standard error, and on how many seeds
+it was better. The walks of one seed are chaotic, so a checkpoint run twice differs too: read a
+difference against its standard error, not alone.
 
     python tools/compare_crossings.py --runs docs/planning/stepping/sector/h100/bank100_7796_seed* \\
         docs/planning/stepping/sector/h100/bank100_8046_seed*
@@ -51,7 +52,7 @@ class Args:
 
 def seed_walks(crossing) -> dict:
     """One seed's walks of one condition: fields crossed, aimed misses and the last miss of every walk
-    that ended off a stone."""
+    that ended off a stone after an aimed touchdown (the walks ``CrossingResult.landings`` counts)."""
     from cassie_warp.planning.execute import OFF_STONE, SUCCESS
 
     result, skip = crossing.result, crossing.skip
@@ -66,7 +67,7 @@ def seed_walks(crossing) -> dict:
     return {
         "fields": len(result.outcome),
         "crossed": int(np.sum(result.outcome == SUCCESS)),
-        "off_stone": int(np.sum(result.outcome == OFF_STONE)),
+        "off_stone": len(last),
         "misses": np.concatenate(misses) if misses else np.zeros(0),
         "last_misses": np.asarray(last),
         "pairs": np.concatenate(pairs) if pairs else np.zeros((0, 2)),
@@ -87,9 +88,10 @@ def collect(runs, controller: str) -> dict:
         if not crossings:
             raise ValueError(f"{run} holds no walks of the {controller} controller")
         seed = int(json.loads((run / "metrics.json").read_text())["config"]["seed"])
-        group = SEED_SUFFIX.sub("", run.resolve().name)
+        where = run.resolve()
+        group = SEED_SUFFIX.sub("", where.name)
         if by_parent:
-            group = f"{run.resolve().parent.name}/{group}"
+            group = f"{where.parent.name}/{group}"
         for c in crossings:
             per_seed = groups.setdefault((group, c.density, c.gap), {})
             if seed in per_seed:
