@@ -71,7 +71,7 @@ class CommandBank:
         length, angle = self.commands[..., 0], self.commands[..., 1]
         xy = np.stack([length * np.cos(angle), length * np.sin(angle)], axis=-1)
         flat, points = self.commands[used], xy[used]
-        change = np.linalg.norm(np.diff(xy, axis=1), axis=-1)[used[:, 1:]]
+        change = np.concatenate([_changes(seq) for _, seq in self.walks()])
         return {
             "walks": int(len(self.lengths)),
             "commands": self.num_commands,
@@ -81,6 +81,31 @@ class CommandBank:
             "angle_deg_q10_50_90": _deciles(np.degrees(flat[:, 1])),
             "change_m_q10_50_90": _deciles(change),
         }
+
+    def walks(self) -> list[tuple[int, np.ndarray]]:
+        """The walks as ``(first_foot, (n, 2) commands)`` pairs."""
+        return [(int(f), self.commands[i, :n]) for i, (f, n) in enumerate(zip(self.first_foot, self.lengths))]
+
+    def with_change_windows(self, min_change: float, lead: int = 3, copies: int = 1) -> CommandBank:
+        """The bank plus, ``copies`` times for every change of at least ``min_change`` [m] between
+        successive commands of a walk, the rest of that walk from ``lead`` commands before the
+        change. Episodes draw walks uniformly, so the windows raise the share of episodes that meet
+        a large change within a few touchdowns of their start. For walks recovered from crossing
+        logs (``planning.replay.logged_walks``, heading 0) the change between commands k and k+1
+        is the stride change (``planning.execute.command_changes``) of the touchdown that command
+        k+1 is aimed at."""
+        if min_change <= 0:
+            raise ValueError(f"min_change must be positive, got {min_change}")
+        if lead < 0 or copies < 1:
+            raise ValueError(f"lead must be >= 0 and copies >= 1, got {lead} and {copies}")
+        walks = self.walks()
+        windows = []
+        for foot, seq in walks:
+            for k in np.flatnonzero(_changes(seq) >= min_change) + 1:
+                start = max(0, int(k) - lead)
+                windows += [((foot + start) % 2, seq[start:])] * copies
+        source = dict(self.source, windows={"min_change_m": min_change, "lead": lead, "copies": copies, "count": len(windows)})
+        return CommandBank.from_walks(walks + windows, source)
 
     def save(self, path: str | Path) -> None:
         """Written to a temporary file and moved into place, so that no half-written bank is left."""
@@ -100,6 +125,12 @@ class CommandBank:
                 raise ValueError(f"{path} is not a command bank: it lacks {sorted(missing)}")
             source = json.loads(str(data["source"])) if "source" in data.files else {}
             return cls(data["commands"], data["lengths"], data["first_foot"], source)
+
+
+def _changes(seq: np.ndarray) -> np.ndarray:
+    """(n - 1,) distances [m] between the target offsets of successive (L, theta) commands."""
+    xy = np.stack([seq[:, 0] * np.cos(seq[:, 1]), seq[:, 0] * np.sin(seq[:, 1])], axis=-1)
+    return np.linalg.norm(np.diff(xy, axis=0), axis=-1)
 
 
 def _deciles(values) -> list[float]:

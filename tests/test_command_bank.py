@@ -29,6 +29,25 @@ def test_walks_pad_to_the_longest_and_round_trip(tmp_path):
     assert s["change_m_q10_50_90"][1] == pytest.approx(np.median([np.linalg.norm(p[1] - p[0]), np.linalg.norm(p[2] - p[1])]), abs=1e-3)
 
 
+def test_change_windows_start_before_each_large_change():
+    """Steps of 0.3 m and 0.7 m straight ahead: changes of 0.4 m before entries 2 and 4."""
+    seq = [(0.3, 0.0), (0.3, 0.0), (0.7, 0.0), (0.7, 0.0), (0.3, 0.0)]
+    bank = CommandBank.from_walks([(0, seq), (1, [(0.2, 0.5)])], source={"runs": ["a"]})
+    out = bank.with_change_windows(0.35, lead=1)
+    # Windows from entries 1 and 3, their first commands issued by the right foot's touchdowns.
+    assert out.lengths.tolist() == [5, 1, 4, 2] and out.first_foot.tolist() == [0, 1, 1, 1]
+    np.testing.assert_allclose(out.commands[2, :4], seq[1:], atol=1e-6)
+    np.testing.assert_allclose(out.commands[3, :2], seq[3:], atol=1e-6)
+    assert out.source["runs"] == ["a"] and out.source["windows"]["count"] == 2
+    # A lead past the walk's start begins at its first entry; copies repeat each window.
+    far = bank.with_change_windows(0.35, lead=5, copies=2)
+    assert far.lengths.tolist() == [5, 1, 5, 5, 5, 5] and far.first_foot.tolist() == [0, 1, 0, 0, 0, 0]
+    assert bank.with_change_windows(0.5).lengths.tolist() == [5, 1]
+    for kwargs in ({"min_change": 0.0}, {"min_change": 0.3, "lead": -1}, {"min_change": 0.3, "copies": 0}):
+        with pytest.raises(ValueError):
+            bank.with_change_windows(**kwargs)
+
+
 @pytest.mark.parametrize(
     "commands, lengths, feet, match",
     [

@@ -6,6 +6,7 @@ controllers, and writes them as a ``command_bank.CommandBank``:
 
     python tools/command_bank.py --runs docs/planning/stepping/sector/h200/*_seed* \\
         --out assets/commands/planner_walks.npz
+    python tools/command_bank.py --runs ... --out assets/commands/planner_changes.npz --window-change 0.3
     python tasks/train.py --env.commands.mode bank --env.commands.bank assets/commands/planner_walks.npz ...
 """
 
@@ -32,6 +33,15 @@ class Args:
     """Whose walks to keep."""
     min_commands: int = 2
     """Walks with fewer commands are left out (a walk that ended at its first step teaches no sequence)."""
+    window_change: float = 0.0
+    """Where positive, the bank also holds, for every change of at least this many metres between
+    a walk's successive commands, the rest of that walk from ``window_lead`` commands before it
+    (``CommandBank.with_change_windows``), so that more episodes meet the planner's large stride
+    changes."""
+    window_lead: int = 3
+    """Commands of a window before its change."""
+    window_copies: int = 1
+    """How many times each window is added."""
     verbose: bool = False
     """Also print the libraries' messages."""
 
@@ -45,6 +55,8 @@ def main(args: Args) -> dict:
         cli.fail("--runs needs at least one evaluation folder")
     if args.min_commands < 1:
         cli.fail("--min-commands must be at least 1")
+    if args.window_change < 0 or args.window_lead < 0 or args.window_copies < 1:
+        cli.fail("--window-change and --window-lead must be non-negative, --window-copies at least 1")
     walks, used, counts = [], [], {}
     for run in args.runs:
         if not (Path(run) / "touchdowns.npz").is_file():
@@ -64,6 +76,9 @@ def main(args: Args) -> dict:
         cli.fail(f"no {' or '.join(args.controllers)} walk of {args.min_commands}+ commands in the folders given")
     source = {"runs": used, "controllers": list(args.controllers), "min_commands": args.min_commands, "walks_by_condition": counts}
     bank = CommandBank.from_walks(walks, source)
+    if args.window_change > 0:
+        bank = bank.with_change_windows(args.window_change, args.window_lead, args.window_copies)
+        print(f"added {bank.source['windows']['count']} windows at changes of {args.window_change:g} m or more")
     bank.save(args.out)
     summary = bank.summary()
     for key, value in summary.items():

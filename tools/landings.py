@@ -2,9 +2,9 @@
 
 Reads each folder's ``metrics.json`` and ``touchdowns.npz`` (``tasks/plan.py evaluate --out``),
 rebuilds the walked fields and computes ``CrossingResult.landings`` over all the folders' walks
-of each controller, density and gap: the misses, the targets' margins, and the share of
-touchdowns that ended a walk binned by stance width, stride, its change, the target's margin and
-the previous landing's margin. Folders written before a bin existed get it too.
+of each controller, density and gap: the misses, the targets' margins, and the shares of
+touchdowns that ended a walk and that missed by over 0.1 m, binned by stance width, stride, its
+change, the target's margin and the previous landing's margin. Folders written before a bin existed get it too.
 
     python tools/landings.py --runs docs/planning/stepping/sector/h200/step10_7446_seed0 \
         docs/planning/stepping/sector/h200/step10_7446_seed1
@@ -76,7 +76,7 @@ def bin_label(edges) -> str:
 
 
 def main(args: Args) -> dict:
-    from cassie_warp.planning.execute import SUCCESS
+    from cassie_warp.planning.execute import LARGE_MISS_M, SUCCESS
     from cassie_warp.rl import atomic_write_json
 
     if not args.runs:
@@ -98,13 +98,14 @@ def main(args: Args) -> dict:
             f"target margin {landings['target_margin_m']['mean']:.3f} m"
         )
         for binning, (key, title) in BINNINGS.items():
-            print(f"\n| {title} | touchdowns | ended a walk | mean miss |\n|---|---|---|---|")
+            print(f"\n| {title} | touchdowns | ended a walk | mean miss | over {LARGE_MISS_M:g} m |\n|---|---|---|---|---|")
             for b in landings[binning]:
                 if not b["touchdowns"]:
                     continue
                 share = 100.0 * b["ended_walk"] / b["touchdowns"]
                 ended = f"{b['ended_walk']} ({share:.1f} %)"
-                print(f"| {bin_label(b[key])} | {b['touchdowns']} | {ended} | {b['miss_m']:.3f} m |")
+                large = 100.0 * b["over_large_miss"]
+                print(f"| {bin_label(b[key])} | {b['touchdowns']} | {ended} | {b['miss_m']:.3f} m | {large:.1f} % |")
     if args.out is not None:
         atomic_write_json(args.out, report)
         print(f"\nwrote {args.out}")

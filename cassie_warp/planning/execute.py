@@ -98,8 +98,9 @@ class StraightController:
 
 class GreedyController:
     """One step of the TD2TD map: of the commands predicted safe, the one landing nearest the goal;
-    with none, the one whose error most undercuts its margin. ``cfg`` gives the threshold, the
-    length limit and which feet must land on stones (the planner's rule for the first step)."""
+    with none, the one whose error most undercuts its margin (of the reachable ones with
+    ``fallback_within_limits``). ``cfg`` gives the threshold, the length limit and which feet must
+    land on stones (the planner's rule for the first step)."""
 
     name = "greedy"
 
@@ -108,11 +109,14 @@ class GreedyController:
 
     def __call__(self, world: int, state: TouchdownState, field: StoneField) -> tuple[float, float]:
         fh = field.footholds()
-        err, land, _, ok = first_step_cells(state, fh, self.model, self.cfg)
+        err, land, reach, ok = first_step_cells(state, fh, self.model, self.cfg)
         if ok.any():
             k = np.flatnonzero(ok)[np.argmin(np.linalg.norm(land[ok] - field.goal, axis=1))]
         else:
-            k = int(np.argmax(fh.margin(land) - err))
+            slack = fh.margin(land) - err
+            if self.cfg.fallback_within_limits and reach.any():
+                slack[~reach] = -np.inf
+            k = int(np.argmax(slack))
         L, theta = self.model.grid.cell_commands()[k]
         return float(L), float(theta)
 
@@ -216,6 +220,7 @@ class CrossingResult:
                         "touchdowns": int(k.sum()),
                         "ended_walk": int(ended[k].sum()),
                         "miss_m": float(np.mean(miss[k])) if k.any() else None,
+                        "over_large_miss": float(np.mean(miss[k] > LARGE_MISS_M)) if k.any() else None,
                     }
                 )
             return out
@@ -240,6 +245,9 @@ class CrossingResult:
         return float(np.mean(o == SUCCESS)) if len(o) else float("nan")
 
 
+LARGE_MISS_M = 0.1
+"""A miss [m] past which a landing is counted large (each bin's ``over_large_miss`` share): past
+the margin of most targets on 0.3 m stones."""
 WIDTH_BINS = (0.3, 0.4, 0.5, 0.6)
 """Edges [m] of the stance-width bins of ``CrossingResult.landings``."""
 LENGTH_BINS = (0.3, 0.5, 0.7)

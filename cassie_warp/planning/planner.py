@@ -108,6 +108,13 @@ class PlannerCfg:
     """Aim each step off by the miss model's predicted miss: a step lands at its target plus
     that miss, and its margin test takes the predicted error scaled by the miss model's ratio
     (what aiming off leaves of it). The model needs a miss model."""
+    fallback_within_limits: bool = True
+    """When no command is safe, the greedy choice (the planner's when it finds no plan) takes the
+    one whose error most undercuts its margin among the reachable commands, those within the
+    threshold, ``max_change``, the lengths and the widths, when there are any. False: among all
+    cells, the jumps past ``max_change`` included, where the map is too optimistic and the policy
+    misses most (docs/planning.md, "The fallback within the limits"); evaluations before this
+    setting existed ran that way."""
     margin_resolution: float | None = 0.01
     """Margins are looked up on a raster of this spacing [m] (footholds.MarginMap), conservative
     by 0.7 of it; None: computed exactly against every stone, several times slower."""

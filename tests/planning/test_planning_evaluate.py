@@ -176,7 +176,7 @@ def test_landings_bin_touchdowns_by_the_stance_width_their_targets_ask_for():
     wide = bins[(0.6, None)]
     assert (wide["touchdowns"], wide["ended_walk"]) == (1, 1)
     np.testing.assert_allclose(wide["miss_m"], 0.05, atol=1e-12)
-    assert bins[(None, 0.3)]["miss_m"] is None
+    assert bins[(None, 0.3)]["miss_m"] is None and bins[(None, 0.3)]["over_large_miss"] is None
 
 
 def test_landings_bin_touchdowns_by_their_stride_and_its_change():

@@ -31,6 +31,9 @@ def test_tool_pools_the_folders_walks(tmp_path):
     np.testing.assert_allclose(out["miss_m"]["mean"], (0.05 + 0.2) / 4, atol=1e-6)
     inner = {tuple(b["target_margin_m"]): b for b in out["by_target_margin"]}[(0.12, None)]
     assert (inner["touchdowns"], inner["ended_walk"]) == (4, 1)
+    # Of the four, the one 0.2 m long is past 0.1 m, in the table as well.
+    np.testing.assert_allclose(inner["over_large_miss"], 0.25)
+    assert "| ≥ 0.12 m | 4 | 1 (25.0 %) | 0.062 m | 25.0 % |" in res.stdout
 
 
 def test_tool_refuses_folders_it_cannot_pool(tmp_path):

@@ -203,6 +203,27 @@ def test_commands_far_from_the_walked_one_are_not_taken():
     assert reach.any() and np.all(np.linalg.norm(land[reach] - STANCE, axis=1) <= 0.25 + 1e-9)
 
 
+def test_the_fallback_without_a_safe_command_can_keep_to_the_limits():
+    from types import SimpleNamespace
+
+    from cassie_warp.planning.execute import GreedyController
+
+    # One stone 0.6 m ahead, none of whose cells the toy lands within its margin: no command is
+    # safe. By margin less error the best cells lie at the toy's easy step, 0.33 m from the walked
+    # command (0), past max_change 0.2 m; kept to the limits, the choice stays within 0.2 m.
+    field = SimpleNamespace(footholds=lambda: Footholds([square(STANCE[0] + 0.6, STANCE[1], 0.1)]), goal=STANCE + (1.0, 0.0))
+    state = TouchdownState(toy_state(EASY), STANCE)
+    cfg = replace(CFG, threshold=1.0, max_change=0.2)
+    assert cfg.fallback_within_limits
+    L, _ = GreedyController(toy(), cfg)(0, state, field)
+    assert 0.1 < L <= 0.2 + 1e-9
+    L, _ = GreedyController(toy(), replace(cfg, fallback_within_limits=False))(0, state, field)
+    assert L > 0.3
+    # With no command within the limits at all, the choice is the unrestricted one.
+    tiny = replace(cfg, max_change=0.001)
+    assert GreedyController(toy(), tiny)(0, state, field) == GreedyController(toy(), replace(tiny, fallback_within_limits=False))(0, state, field)
+
+
 def test_a_safety_allowance_refuses_steps_whose_error_nearly_fills_the_margin():
     # Centre landings have error 0 and margin 0.06 m: allowed under 0.05 m of safety, not 0.07 m.
     stones = [square(*STANCE, 0.06)] + line(STANCE, 2)

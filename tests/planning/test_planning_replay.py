@@ -90,6 +90,13 @@ def test_bank_tool_keeps_the_chosen_controllers_walks(tmp_path):
     # Warm-up 0: the controller's first call is the first touchdown, the left foot's.
     np.testing.assert_allclose(bank.commands[0], cmds, atol=1e-5)
     assert bank.first_foot.tolist() == [0, 0] and bank.source["walks_by_condition"] == {"planner_d1_g0.1": 2}
+    # Successive commands 0.4 m at 0.1 rad -> 0.35 m at -0.2 rad -> 0.5 m -> 0.3 m at 0.3 rad.
+    xy = np.array([(r * np.cos(t), r * np.sin(t)) for r, t in cmds])
+    large = int((np.linalg.norm(np.diff(xy, axis=0), axis=1) >= 0.15).sum())
+    res = subprocess.run([sys.executable, str(tool), "--runs", str(run), "--out", str(out), "--window-change", "0.15", "--window-lead", "0"], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert 0 < large < 3 and f"added {2 * large} windows" in res.stdout
+    assert CommandBank.load(out).lengths.size == 2 + 2 * large
     res = subprocess.run([sys.executable, str(tool), "--runs", str(run), "--out", str(out), "--min-commands", "5"], capture_output=True, text=True, timeout=300)
     assert res.returncode != 0 and "no planner walk of 5+ commands" in res.stderr
 
