@@ -123,7 +123,8 @@ class GreedyController:
 
 class PlannerController:
     """Re-plans from the measured touchdown state and walks the plan's first command; without a
-    plan, the greedy choice."""
+    plan, the greedy choice (with ``partial_plans``, the first command of the deepest plan found
+    while there is one)."""
 
     name = "planner"
 
@@ -137,8 +138,10 @@ class PlannerController:
     def __call__(self, world: int, state: TouchdownState, field: StoneField) -> tuple[float, float]:
         try:
             result = search(state, field.goal, field.footholds(), self.model, self.cfg)
-        except NoPath:
+        except NoPath as e:
             self.no_path[world] = self.no_path.get(world, 0) + 1
+            if self.cfg.partial_plans and e.partial is not None and e.partial.commands:
+                return e.partial.commands[0]
             return self.greedy(world, state, field)
         self.plans.setdefault(world, []).append(result)
         return result.commands[0] if result.commands else (0.0, 0.0)

@@ -36,7 +36,13 @@ from cassie_warp.td2td.model import REACHABLE_ERROR
 
 
 class NoPath(RuntimeError):
-    """No plan within the step budget reaches the goal over the footholds."""
+    """No plan within the step budget reaches the goal over the footholds. ``partial``: the plan
+    of the search's deepest layer that got nearest the goal, every step of it safe; None when
+    not even a first step was."""
+
+    def __init__(self, message: str, partial: PlanResult | None = None):
+        super().__init__(message)
+        self.partial = partial
 
 
 @dataclass
@@ -108,6 +114,10 @@ class PlannerCfg:
     """Aim each step off by the miss model's predicted miss: a step lands at its target plus
     that miss, and its margin test takes the predicted error scaled by the miss model's ratio
     (what aiming off leaves of it). The model needs a miss model."""
+    partial_plans: bool = False
+    """Without a plan to the goal, the planner walks the first step of the deepest plan it found
+    (the one nearest the goal; every step safe) rather than the greedy choice, which it takes
+    only when not even one step is safe."""
     fallback_within_limits: bool = True
     """When no command is safe, the greedy choice (the planner's when it finds no plan) takes the
     one whose error most undercuts its margin among the reachable commands, those within the
@@ -312,7 +322,9 @@ def search(
             states = step(states[parent[keep]], cell[keep])
         feet, cost = child_feet[keep], child_cost[keep]
     where = ", ".join(f"{v:.3g}" for v in goal)
-    raise NoPath(f"no plan of at most {cfg.max_steps} touchdowns reaches ({where}) over {len(footholds)} footholds")
+    # Each layer's kept plans are sorted nearest the goal first.
+    partial = _unwind(trail, 0, g, rule, expanded) if trail else None
+    raise NoPath(f"no plan of at most {cfg.max_steps} touchdowns reaches ({where}) over {len(footholds)} footholds", partial)
 
 
 def _unwind(trail, index, grid, rule, expanded) -> PlanResult:

@@ -52,6 +52,31 @@ def test_planner_reports_no_path_across_a_missing_stone():
         plan(TouchdownState(toy_state(EASY), STANCE), stones[-1][:2], Footholds(stones), toy(), CFG)
 
 
+def test_a_search_without_a_plan_keeps_its_deepest_safe_plan():
+    from types import SimpleNamespace
+
+    from cassie_warp.planning.execute import PlannerController
+
+    # The third stone is missing: two safe steps onto stones 1 and 2, then nothing reaches on.
+    stones = [square(*STANCE, 0.06)] + line(STANCE, 4)
+    del stones[3]
+    state = TouchdownState(toy_state(EASY), STANCE)
+    with pytest.raises(NoPath) as e:
+        search(state, stones[-1][:2], Footholds(stones), toy(), CFG)
+    np.testing.assert_allclose(e.value.partial.targets, [s[:2] for s in stones[1:3]], atol=1e-9)
+    # Without a safe first step there is nothing to keep.
+    with pytest.raises(NoPath) as e:
+        search(state, stones[-1][:2], Footholds([stones[0], stones[-1]]), toy(), CFG)
+    assert e.value.partial is None
+    # The controller walks the partial plan's first step only when asked to; else greedy's.
+    field = SimpleNamespace(goal=stones[-1][:2], footholds=lambda: Footholds(stones))
+    for partial, expected in ((True, (np.hypot(*EASY), np.arctan2(EASY[1], EASY[0]))), (False, (9.0, 9.0))):
+        ctl = PlannerController(toy(), replace(CFG, partial_plans=partial))
+        ctl.greedy = lambda *args: (9.0, 9.0)
+        np.testing.assert_allclose(ctl(0, state, field), expected, atol=1e-9)
+        assert ctl.no_path == {0: 1}
+
+
 def test_the_controller_counts_searches_without_a_plan_per_world():
     from types import SimpleNamespace
 
