@@ -4,7 +4,8 @@ Reads each folder's ``metrics.json`` and ``touchdowns.npz`` (``tasks/plan.py eva
 rebuilds the walked fields and computes ``CrossingResult.landings`` over all the folders' walks
 of each controller, density and gap: the misses, the targets' margins, and the shares of
 touchdowns that ended a walk and that missed by over 0.1 m, binned by stance width, stride, its
-change, the target's margin and the previous landing's margin. Folders written before a bin existed get it too.
+change, the target's margin and the previous landing's margin. Folders written before a bin
+existed get it too.
 
     python tools/landings.py --runs docs/planning/stepping/sector/h200/step10_7446_seed0 \
         docs/planning/stepping/sector/h200/step10_7446_seed1
