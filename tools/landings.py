@@ -4,8 +4,10 @@ Reads each folder's ``metrics.json`` and ``touchdowns.npz`` (``tasks/plan.py eva
 rebuilds the walked fields and computes ``CrossingResult.landings`` over all the folders' walks
 of each controller, density and gap: the misses, the targets' margins, and the shares of
 touchdowns that ended a walk and that missed by over 0.1 m, binned by stance width, stride, its
-change, the target's margin and the previous landing's margin. Folders written before a bin
-existed get it too.
+change, the target's margin and the previous landing's margin, and where the logs hold them
+by how the controller chose each command (plan, greedy choice with or without a safe command),
+with the map's predicted errors set beside the misses.
+Folders written before a bin existed get it too.
 
     python tools/landings.py --runs docs/planning/stepping/sector/h200/step10_7446_seed0 \
         docs/planning/stepping/sector/h200/step10_7446_seed1
@@ -62,8 +64,14 @@ def pooled(runs) -> dict:
                 f"{name} at density {density:g}, gap {gap:g}: the folders' warm-ups differ "
                 f"({sorted(skips)} skipped touchdowns)"
             )
+        # Choices and predictions only where every folder logged them (older logs have none).
+        choices = [c.result.choices for c in parts]
+        predicted = [c.result.predicted for c in parts]
         result = CrossingResult(
-            np.concatenate([c.result.outcome for c in parts]), [t for c in parts for t in c.result.touchdowns]
+            np.concatenate([c.result.outcome for c in parts]),
+            [t for c in parts for t in c.result.touchdowns],
+            None if any(c is None for c in choices) else [k for c in choices for k in c],
+            None if any(p is None for p in predicted) else [k for p in predicted for k in p],
         )
         out[key] = (result, [f for c in parts for f in c.fields], skips.pop())
     return out
@@ -107,6 +115,24 @@ def main(args: Args) -> dict:
                 ended = f"{b['ended_walk']} ({share:.1f} %)"
                 large = 100.0 * b["over_large_miss"]
                 print(f"| {bin_label(b[key])} | {b['touchdowns']} | {ended} | {b['miss_m']:.3f} m | {large:.1f} % |")
+        fit = landings.get("predicted_error")
+        if fit is not None:
+            corr = "–" if fit["correlation"] is None else f"{fit['correlation']:.2f}"
+            print(
+                f"\nthe map's predicted error over {fit['touchdowns']} touchdowns: {fit['predicted_m']:.3f} m against "
+                f"a miss of {fit['miss_m']:.3f} m (miss / predicted {fit['miss_over_predicted']:.2f}, correlation {corr})"
+            )
+        if "by_choice" in landings:
+            print(
+                f"\n| choice | touchdowns | ended a walk | mean miss | over {LARGE_MISS_M:g} m | target margin |"
+                "\n|---|---|---|---|---|---|"
+            )
+            for b in landings["by_choice"]:
+                share = 100.0 * b["ended_walk"] / b["touchdowns"]
+                print(
+                    f"| {b['choice']} | {b['touchdowns']} | {b['ended_walk']} ({share:.1f} %) | {b['miss_m']:.3f} m | "
+                    f"{100.0 * b['over_large_miss']:.1f} % | {b['target_margin_m']:.3f} m |"
+                )
     if args.out is not None:
         atomic_write_json(args.out, report)
         print(f"\nwrote {args.out}")

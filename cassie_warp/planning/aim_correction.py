@@ -161,7 +161,7 @@ def fit_aim_correction(cfg: AimFitCfg) -> dict:
             raise FileNotFoundError(f"no touchdowns.npz in {run} (tasks/plan.py evaluate writes it)")
         with np.load(path) as z:
             for key in z.files:
-                if not key.endswith("_outcome") and key.split("_d")[0] in cfg.controllers:
+                if not key.endswith(("_outcome", "_choice", "_predicted")) and key.split("_d")[0] in cfg.controllers:
                     logs[f"{run}:{key}"] = z[key]
     aim = AimCorrection.fit(logs, cfg.skip, cfg.ridge)
     out = Path(cfg.out)
@@ -185,6 +185,14 @@ class AimedController:
     @property
     def no_path(self) -> dict:
         return self.inner.no_path
+
+    @property
+    def last_choice(self) -> int:
+        return self.inner.last_choice
+
+    @property
+    def last_error(self) -> float:
+        return self.inner.last_error
 
     def __call__(self, world: int, state, field) -> tuple[float, float]:
         L, theta = self.inner(world, state, field)

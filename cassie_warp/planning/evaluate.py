@@ -4,8 +4,10 @@ chained model's 2/3-step reachable sets against simulation.
 Writes ``metrics.json``, ``table.md`` (the table docs/planning.md shows), ``success_vs_gap.png``,
 ``field_example.png`` (a moderate field with the planner's first plan and its touchdowns) and
 ``touchdowns.npz``: per controller, density and gap (key ``<controller>_d<density>_g<gap>``) every
-touchdown as rows (world, foot, x, y, target x, target y), and under ``<key>_outcome`` each
-world's outcome (``execute.OUTCOMES``), for analyses the metrics do not make.
+touchdown as rows (world, foot, x, y, target x, target y), under ``<key>_outcome`` each world's
+outcome (``execute.OUTCOMES``), under ``<key>_choice`` how each row's target was chosen
+(``execute.CHOICES``) and under ``<key>_predicted`` the map's predicted error of its command (NaN
+where none), for analyses the metrics do not make.
 ``metrics.json`` and ``table.md`` are rewritten after every crossing run (``"complete": false``
 until the end), so a run stopped part-way keeps the conditions it finished.
 """
@@ -177,6 +179,8 @@ def evaluate(cfg: PlanEvalCfg) -> dict:
                 key = f"{name}_d{d:g}_g{gap:g}"
                 logs[key] = touchdown_rows(result, worlds)
                 logs[f"{key}_outcome"] = o.astype(np.int8)
+                logs[f"{key}_choice"] = np.concatenate([result.choices[w] for w in worlds]).astype(np.int8)
+                logs[f"{key}_predicted"] = np.concatenate([result.predicted[w] for w in worlds]).astype(np.float32)
                 if name == "planner":
                     row["no_path_touchdowns"] = sum(ctl.no_path.get(int(w), 0) for w in worlds)
                 rows.append(row)
@@ -253,7 +257,7 @@ def read_crossings(run: Path) -> list[LoggedCrossing]:
     skip = first_aimed(int(config["crossing"]["warmup_touchdowns"]))
     out = []
     with np.load(log_path) as log:
-        for key in sorted(k for k in log.files if not k.endswith("_outcome")):
+        for key in sorted(k for k in log.files if not k.endswith(("_outcome", "_choice", "_predicted"))):
             name, d, g = key.rsplit("_", 2)
             density, gap = float(d[1:]), float(g[1:])
             outcome = log[f"{key}_outcome"].astype(np.int64)
@@ -262,8 +266,16 @@ def read_crossings(run: Path) -> list[LoggedCrossing]:
             if len(rows) and (world.min() < 0 or world.max() >= len(outcome)):
                 raise ValueError(f"{log_path}: {key} names a world outside its {len(outcome)} outcomes")
             touchdowns = [rows[world == w, 1:].tolist() for w in range(len(outcome))]
+            per_row = {}
+            for extra in ("choice", "predicted"):
+                if f"{key}_{extra}" in log.files:
+                    values = log[f"{key}_{extra}"]
+                    if len(values) != len(rows):
+                        raise ValueError(f"{log_path}: {key}_{extra} has {len(values)} rows for {len(rows)} touchdowns")
+                    per_row[extra] = [values[world == w].tolist() for w in range(len(outcome))]
             fields = condition_fields(stones, config["seed"], density, gap, len(outcome))
-            out.append(LoggedCrossing(name, density, gap, CrossingResult(outcome, touchdowns), fields, skip))
+            result = CrossingResult(outcome, touchdowns, per_row.get("choice"), per_row.get("predicted"))
+            out.append(LoggedCrossing(name, density, gap, result, fields, skip))
     return out
 
 

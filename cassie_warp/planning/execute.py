@@ -24,12 +24,32 @@ import torch
 
 from cassie_warp.planning.footholds import Footholds
 from cassie_warp.planning.models import StepModel
-from cassie_warp.planning.planner import NoPath, PlannerCfg, PlanResult, TouchdownState, first_step_cells, search
+from cassie_warp.planning.planner import (
+    NoPath,
+    PlannerCfg,
+    PlanResult,
+    TouchdownState,
+    first_step_cells,
+    required_margin,
+    search,
+)
 from cassie_warp.planning.stones import StoneField, StoneFieldCfg
 from cassie_warp.planning.terrain import apply_fields, stone_model_xml
 
 RUNNING, SUCCESS, FELL, OFF_STONE, TIMED_OUT = 0, 1, -1, -2, -3
 OUTCOMES = {SUCCESS: "success", FELL: "fell", OFF_STONE: "off_stone", TIMED_OUT: "timed_out"}
+# How a controller chose a command (its ``last_choice``; ``last_error`` is the map's predicted error
+# of that command, NaN where none); NO_CHOICE marks a target no controller set.
+NO_CHOICE, PLANNED, SAFE_STEP, NO_SAFE_STEP, PARTIAL_PLAN, FIXED_STEP = -1, 0, 1, 2, 3, 4
+CHOICES = {
+    PLANNED: "plan",
+    SAFE_STEP: "greedy_safe",
+    NO_SAFE_STEP: "greedy_no_safe",
+    PARTIAL_PLAN: "partial_plan",
+    FIXED_STEP: "fixed",
+}
+"""A plan's first step; the one-step choice among the commands predicted safe, or with none safe
+the fallback; a partial plan's first step; a fixed rule's step."""
 
 
 @dataclass
@@ -87,6 +107,8 @@ class StraightController:
     """Fixed-length steps straight at the goal."""
 
     name = "straight"
+    last_choice = FIXED_STEP
+    last_error = float("nan")
 
     def __init__(self, length: float = 0.3):
         self.length = length
@@ -98,7 +120,7 @@ class StraightController:
 
 class GreedyController:
     """One step of the TD2TD map: of the commands predicted safe, the one landing nearest the goal;
-    with none, the one whose error most undercuts its margin (of the reachable ones with
+    with none, the best by ``fallback_rule`` (of the reachable ones with
     ``fallback_within_limits``). ``cfg`` gives the threshold, the length limit and which feet must
     land on stones (the planner's rule for the first step)."""
 
@@ -106,17 +128,22 @@ class GreedyController:
 
     def __init__(self, model: StepModel, cfg: PlannerCfg | None = None):
         self.model, self.cfg = model, cfg or PlannerCfg()
+        self.last_choice, self.last_error = NO_CHOICE, float("nan")
 
     def __call__(self, world: int, state: TouchdownState, field: StoneField) -> tuple[float, float]:
         fh = field.footholds()
         err, land, reach, ok = first_step_cells(state, fh, self.model, self.cfg)
+        self.last_choice = SAFE_STEP if ok.any() else NO_SAFE_STEP
         if ok.any():
             k = np.flatnonzero(ok)[np.argmin(np.linalg.norm(land[ok] - field.goal, axis=1))]
         else:
-            slack = fh.margin(land) - err
+            slack = fh.margin(land)
+            if self.cfg.fallback_rule == "slack":
+                slack = slack - required_margin(err, self.cfg)
             if self.cfg.fallback_within_limits and reach.any():
                 slack[~reach] = -np.inf
             k = int(np.argmax(slack))
+        self.last_error = float(err[k])
         L, theta = self.model.grid.cell_commands()[k]
         return float(L), float(theta)
 
@@ -134,6 +161,7 @@ class PlannerController:
         self.plans: dict[int, list[PlanResult]] = {}
         # Per world: an evaluation walks several densities at once and reports each one's count.
         self.no_path: dict[int, int] = {}
+        self.last_choice, self.last_error = NO_CHOICE, float("nan")
 
     def __call__(self, world: int, state: TouchdownState, field: StoneField) -> tuple[float, float]:
         try:
@@ -141,9 +169,14 @@ class PlannerController:
         except NoPath as e:
             self.no_path[world] = self.no_path.get(world, 0) + 1
             if self.cfg.partial_plans and e.partial is not None and e.partial.commands:
+                self.last_choice, self.last_error = PARTIAL_PLAN, float(e.partial.errors[0])
                 return e.partial.commands[0]
-            return self.greedy(world, state, field)
+            command = self.greedy(world, state, field)
+            self.last_choice, self.last_error = self.greedy.last_choice, self.greedy.last_error
+            return command
         self.plans.setdefault(world, []).append(result)
+        self.last_choice = PLANNED
+        self.last_error = float(result.errors[0]) if len(result.errors) else float("nan")
         return result.commands[0] if result.commands else (0.0, 0.0)
 
 
@@ -154,6 +187,12 @@ class CrossingResult:
     touchdowns: list[list[tuple[int, float, float, float, float]]] = field(default_factory=list)
     """Per world: (foot, x, y, target x, target y) of every touchdown, in order; the target is
     the one that touchdown aimed at."""
+    choices: list[list[int]] | None = None
+    """Per world and touchdown: how the controller chose the command of that touchdown's target
+    (``CHOICES``; NO_CHOICE where none did); None when not recorded."""
+    predicted: list[list[float]] | None = None
+    """Per world and touchdown: the map's predicted error of that command [m] (NaN where none
+    was predicted); None when not recorded."""
 
     def progress(self, fields: list[StoneField]) -> np.ndarray:
         """(N,) how far each world got: its furthest touchdown on a foothold, from the start
@@ -179,10 +218,18 @@ class CrossingResult:
         targets ask for (``target_widths``), by their stride (``step_offsets``), by how far that
         stride moved from the previous touchdown's (``command_changes``), by how far inside a
         stone's edge their target lay and by how far inside one the touchdown before landed (the
-        foot it pushes off from)."""
+        foot it pushes off from). With ``choices`` recorded, ``by_choice`` splits them by how the
+        controller chose each command (``CHOICES``); with ``predicted``, ``predicted_error`` sets
+        the map's predicted errors beside the misses: how far the map's scale fits the policy
+        (``PlannerCfg.error_scale``) and whether it tells the steps apart."""
         worlds = range(len(self.outcome)) if worlds is None else np.asarray(worlds)
         miss, margin, width, length, change, previous, ended, last_index = [], [], [], [], [], [], [], []
+        choice, predicted = [], []
         for w in worlds:
+            if self.choices is not None:
+                choice.append(np.asarray(self.choices[w], dtype=np.int64)[skip:])
+            if self.predicted is not None:
+                predicted.append(np.asarray(self.predicted[w], dtype=np.float64)[skip:])
             tds = np.array(self.touchdowns[w], dtype=np.float64).reshape(-1, 5)
             widths = target_widths(tds)[skip:]
             lengths = np.linalg.norm(step_offsets(tds), axis=1)[skip:]
@@ -228,7 +275,25 @@ class CrossingResult:
                 )
             return out
 
-        return {
+        def by_choice():
+            c = np.concatenate(choice) if choice else np.zeros(0, dtype=np.int64)
+            out = []
+            for k, name in CHOICES.items():
+                sel = c == k
+                if sel.any():
+                    out.append(
+                        {
+                            "choice": name,
+                            "touchdowns": int(sel.sum()),
+                            "ended_walk": int(ended[sel].sum()),
+                            "miss_m": float(np.mean(miss[sel])),
+                            "over_large_miss": float(np.mean(miss[sel] > LARGE_MISS_M)),
+                            "target_margin_m": float(np.mean(margin[sel])),
+                        }
+                    )
+            return out
+
+        report = {
             "touchdowns": len(miss),
             "miss_m": stats(miss),
             "target_margin_m": stats(margin),
@@ -242,10 +307,34 @@ class CrossingResult:
             "by_target_margin": binned(margin, TARGET_MARGIN_BINS, "target_margin_m"),
             "by_previous_margin": binned(previous, PREVIOUS_MARGIN_BINS, "previous_margin_m"),
         }
+        if self.choices is not None:
+            report["by_choice"] = by_choice()
+        if self.predicted is not None:
+            report["predicted_error"] = predicted_against_missed(
+                np.concatenate(predicted) if predicted else np.zeros(0), miss
+            )
+        return report
 
     def success_rate(self, worlds=None) -> float:
         o = self.outcome if worlds is None else self.outcome[np.asarray(worlds)]
         return float(np.mean(o == SUCCESS)) if len(o) else float("nan")
+
+
+def predicted_against_missed(predicted: np.ndarray, miss: np.ndarray) -> dict | None:
+    """The map's predicted errors (T,) of the touchdowns that have one, against their misses (T,):
+    the means, the ratio of mean miss to mean prediction and their correlation."""
+    k = np.isfinite(predicted)
+    if not k.any():
+        return None
+    p, m = predicted[k], miss[k]
+    corr = float(np.corrcoef(p, m)[0, 1]) if k.sum() > 2 and p.std() > 0 and m.std() > 0 else None
+    return {
+        "touchdowns": int(k.sum()),
+        "predicted_m": float(p.mean()),
+        "miss_m": float(m.mean()),
+        "miss_over_predicted": float(m.mean() / p.mean()) if p.mean() > 0 else None,
+        "correlation": corr,
+    }
 
 
 LARGE_MISS_M = 0.1
@@ -349,6 +438,12 @@ def cross(
     outcome = np.full(n, RUNNING)
     count = np.zeros(n, dtype=np.int64)
     log: list[list] = [[] for _ in range(n)]
+    choices: list[list[int]] = [[] for _ in range(n)]
+    # How each foot's pending target was chosen: a command issued at a foot's touchdown aims that
+    # foot's next one.
+    pending = np.full((n, 2), NO_CHOICE)
+    predicted: list[list[float]] = [[] for _ in range(n)]
+    pending_error = np.full((n, 2), np.nan)
     obs = env.get_observations()["policy"]
     # The targets the next touchdowns aim at: a touchdown step replaces them (and the controller
     # may again), so the host copy is refreshed after each such step rather than before every one.
@@ -370,6 +465,9 @@ def cross(
                 foot = int(np.argmax(td[w]))
                 p = pos[w, foot].astype(np.float64)
                 log[w].append((foot, *p, *aimed[w, foot]))
+                choices[w].append(int(pending[w, foot]))
+                predicted[w].append(float(pending_error[w, foot]))
+                pending[w, foot], pending_error[w, foot] = NO_CHOICE, np.nan
                 count[w] += 1
                 if not footholds[w].contains(p):
                     outcome[w] = OFF_STONE
@@ -384,6 +482,7 @@ def cross(
                         target[w, other].astype(np.float64), foot,
                     )  # fmt: skip
                     chosen.append((w, foot, controller(int(w), state, fields[w])))
+                    pending[w, foot], pending_error[w, foot] = controller.last_choice, controller.last_error
             if chosen:
                 w_, f_, c_ = zip(*chosen)
                 with wp.ScopedDevice(env.wp_device):
@@ -394,4 +493,4 @@ def cross(
         if not (outcome == RUNNING).any():
             break
     outcome[outcome == RUNNING] = TIMED_OUT
-    return CrossingResult(outcome, log)
+    return CrossingResult(outcome, log, choices, predicted)

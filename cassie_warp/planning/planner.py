@@ -65,6 +65,7 @@ class TouchdownState:
 
 
 OTHER_FOOT_RULES = ("alternate", "same_command", "ignore")
+FALLBACK_RULES = ("slack", "margin")
 
 
 @dataclass
@@ -90,10 +91,21 @@ class PlannerCfg:
     safety: float = 0.0
     """A step is allowed only when its predicted error plus this is under its stone's margin [m]:
     room for the map's own error."""
+    error_scale: float = 1.0
+    """The predicted error is scaled by this before the margin test (not the threshold's): < 1
+    for a policy that lands more precisely than the one whose map it uses."""
+    min_margin: float = 0.0
+    """Least margin [m] a step's target needs whatever its predicted error: near an edge even
+    the policy's ordinary misses step off (docs/planning.md, "Where the planned steps end")."""
     slack_weight: float = 0.0
     """Weight of each step's slack (its stone's margin less its predicted error), subtracted from
     the summed predicted error that ranks plans of equal length: > 0 prefers landings nearer the
     stones' centres."""
+    change_weight: float = 0.0
+    """Cost per metre of each step's change from the command before it (as ``max_change`` measures
+    it), added to the cost that ranks plans of equal length: > 0 prefers plans that keep the
+    stride steady; the policy lands large changes least precisely (docs/planning.md, "The map's
+    scale and a least margin")."""
     progress_weight: float = 0.0
     """Cost per metre of each step's distance to the goal, added to the cost that ranks plans of
     equal length: > 0 prefers plans that get closer early. Execution walks only a plan's first
@@ -120,11 +132,15 @@ class PlannerCfg:
     only when not even one step is safe."""
     fallback_within_limits: bool = True
     """When no command is safe, the greedy choice (the planner's when it finds no plan) takes the
-    one whose error most undercuts its margin among the reachable commands, those within the
-    threshold, ``max_change``, the lengths and the widths, when there are any. False: among all
+    best by ``fallback_rule`` among the reachable commands, those within the threshold,
+    ``max_change``, the lengths and the widths, when there are any. False: among all
     cells, the jumps past ``max_change`` included, where the map is too optimistic and the policy
     misses most (docs/planning.md, "The fallback within the limits"); evaluations before this
     setting existed ran that way."""
+    fallback_rule: str = "slack"
+    """How that choice ranks the commands when none is safe: ``slack``, by margin less the
+    margin the step needs (``required_margin``); ``margin``, by margin alone, the target
+    furthest inside a stone."""
     margin_resolution: float | None = 0.01
     """Margins are looked up on a raster of this spacing [m] (footholds.MarginMap), conservative
     by 0.7 of it; None: computed exactly against every stone, several times slower."""
@@ -132,12 +148,17 @@ class PlannerCfg:
     def validate(self) -> None:
         if self.other_foot not in OTHER_FOOT_RULES:
             raise ValueError(f"other_foot must be one of {OTHER_FOOT_RULES}, got {self.other_foot!r}")
+        if self.fallback_rule not in FALLBACK_RULES:
+            raise ValueError(f"fallback_rule must be one of {FALLBACK_RULES}, got {self.fallback_rule!r}")
         if self.max_steps < 1 or self.threshold <= 0 or self.goal_radius < 0 or self.resolution <= 0:
             raise ValueError("max_steps must be >= 1, threshold and resolution positive, goal_radius >= 0")
         if self.beam is not None and self.beam < 1:
             raise ValueError(f"beam must be >= 1 or None, got {self.beam}")
-        if self.safety < 0 or self.slack_weight < 0 or self.progress_weight < 0:
-            raise ValueError("safety, slack_weight and progress_weight must be non-negative")
+        weights = (self.safety, self.slack_weight, self.change_weight, self.progress_weight, self.min_margin)
+        if min(weights) < 0:
+            raise ValueError("safety, slack_weight, change_weight, progress_weight and min_margin must be non-negative")
+        if self.error_scale <= 0:
+            raise ValueError(f"error_scale must be positive, got {self.error_scale}")
         if self.min_length < 0 or (self.max_length is not None and self.min_length >= self.max_length):
             raise ValueError(f"min_length must be >= 0 and under max_length, got {self.min_length} ({self.max_length})")
         if self.max_change is not None and self.max_change <= 0:
@@ -185,21 +206,27 @@ def first_step_cells(state: TouchdownState, footholds: Footholds, model: StepMod
         reach &= within_width(side * _lateral(land - other, state.heading), cfg)
     safe = reach & (room + cfg.safety < footholds.margin(land))
     if cfg.other_foot == "same_command" and other is not None:
-        safe &= err + cfg.safety < footholds.margin(np.asarray(state.other_xy) + offsets)
+        safe &= required_margin(err, cfg) + cfg.safety < footholds.margin(np.asarray(state.other_xy) + offsets)
     return err, land, reach, safe
+
+
+def required_margin(err: np.ndarray, cfg: PlannerCfg) -> np.ndarray:
+    """The margin [m] a step of predicted error ``err`` must beat (less ``safety``): the scaled
+    error, at least ``min_margin``."""
+    return np.maximum(err * cfg.error_scale, cfg.min_margin)
 
 
 def _landings(model: StepModel, states: np.ndarray, origins: np.ndarray, offsets: np.ndarray, heading: float, cfg: PlannerCfg):
     """For states (B, 42) whose moving foot stands at ``origins`` (B, 2): (B, cells) predicted
-    errors, (B, cells, 2) world landings and the error each margin test must beat. The landing is
-    the cell's target, or with ``aim_off`` the target plus the predicted miss, whose error is then
-    scaled by the miss model's ratio."""
+    errors, (B, cells, 2) world landings and the margin each margin test must beat
+    (``required_margin``). The landing is the cell's target, or with ``aim_off`` the target plus
+    the predicted miss, whose error is then scaled by the miss model's ratio."""
     err = model.errors(states)
     land = origins[:, None] + offsets[None]
     if not cfg.aim_off:
-        return err, land, err
+        return err, land, required_margin(err, cfg)
     miss, ratio = model.misses(states)
-    return err, land + rotate(miss, heading), err * ratio[None]
+    return err, land + rotate(miss, heading), required_margin(err * ratio[None], cfg)
 
 
 def _lateral(d: np.ndarray, heading: float) -> np.ndarray:
@@ -236,13 +263,19 @@ def _side(d: np.ndarray, heading: float) -> float:
     return 1.0 if _lateral(np.asarray(d, dtype=np.float64), heading) >= 0 else -1.0
 
 
+def walked_changes(states: np.ndarray, grid) -> np.ndarray:
+    """(B, cells) how far [m] each cell's offset lies from the command each state walks (its
+    observation's), both as heading-frame offsets."""
+    walked = polar_to_cartesian(np.asarray(states)[:, WALKED_COMMAND])
+    return np.linalg.norm(grid.cell_xy()[None] - walked[:, None], axis=-1)
+
+
 def close_to_walked(states: np.ndarray, grid, max_change: float | None) -> np.ndarray:
     """(B, cells) whether each cell's offset is within ``max_change`` [m] of the command each state
-    walks (its observation's), both as heading-frame offsets; all True when None."""
+    walks (``walked_changes``); all True when None."""
     if max_change is None:
         return np.ones((len(states), grid.num_cells), dtype=bool)
-    walked = polar_to_cartesian(np.asarray(states)[:, WALKED_COMMAND])
-    return np.linalg.norm(grid.cell_xy()[None] - walked[:, None], axis=-1) <= max_change
+    return walked_changes(states, grid) <= max_change
 
 
 def search(
@@ -275,13 +308,16 @@ def search(
     for depth in range(1, cfg.max_steps + 1):
         err, land, room = _landings(model, states, feet[:, :2], offsets, state.heading, cfg)
         expanded += len(states)
-        ok = allowed[None] & (err < cfg.threshold) & close_to_walked(states, g, cfg.max_change)
+        change = walked_changes(states, g) if cfg.max_change is not None or cfg.change_weight > 0 else None
+        ok = allowed[None] & (err < cfg.threshold)
+        if cfg.max_change is not None:
+            ok &= change <= cfg.max_change
         margin = np.full(ok.shape, -np.inf)
         margin[ok] = margins.margin(land[ok])
         ok &= room + cfg.safety < margin
         if rule == "same_command":
             other = feet[:, None, 2:] + offsets[None]
-            ok[ok] = err[ok] + cfg.safety < margins.margin(other[ok])
+            ok[ok] = required_margin(err[ok], cfg) + cfg.safety < margins.margin(other[ok])
         if rule == "alternate":
             ok &= within_width(side * _lateral(land - feet[:, None, 2:], state.heading), cfg)
             side = -side
@@ -293,6 +329,8 @@ def search(
         child_cost = cost[parent] + e
         if cfg.slack_weight > 0:
             child_cost -= cfg.slack_weight * (margin[parent, cell] - room[parent, cell])
+        if cfg.change_weight > 0:
+            child_cost += cfg.change_weight * change[parent, cell]
         if rule == "alternate":
             child_feet = np.concatenate([feet[parent, 2:], moved], -1)
         elif rule == "same_command":

@@ -49,6 +49,9 @@ class ReplayController:
     command) once they run out."""
 
     name = "replay"
+    last_choice = -1
+    """execute.NO_CHOICE: replayed commands carry no choice of their own, nor a prediction."""
+    last_error = float("nan")
 
     def __init__(self, commands: list[list[tuple[float, float]]]):
         self.commands = commands

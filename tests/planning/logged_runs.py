@@ -14,9 +14,10 @@ from cassie_warp.planning.stones import StoneFieldCfg
 CENTRE = (0.6, 0.0)
 
 
-def write_run(folder: Path, worlds, outcome, warmup=0, seed=0):
+def write_run(folder: Path, worlds, outcome, warmup=0, seed=0, choices=None, predicted=None):
     """An evaluation folder of one planner condition: ``worlds`` lists each world's (miss x, miss y)
-    per touchdown, every target the stone at CENTRE."""
+    per touchdown, every target the stone at CENTRE; ``choices``, each touchdown's choice in the
+    same order, and ``predicted``, each touchdown's predicted error, are logged when given."""
     folder.mkdir(parents=True)
     stones = vars(StoneFieldCfg(density=1.0, gap=0.1))
     config = {"stones": stones, "crossing": {"warmup_touchdowns": warmup}, "seed": seed}
@@ -27,4 +28,9 @@ def write_run(folder: Path, worlds, outcome, warmup=0, seed=0):
         for i, (mx, my) in enumerate(misses)
     ]
     key = "planner_d1_g0.1"
-    np.savez(folder / "touchdowns.npz", **{key: np.array(rows, np.float32), f"{key}_outcome": np.array(outcome, np.int8)})
+    logs = {key: np.array(rows, np.float32), f"{key}_outcome": np.array(outcome, np.int8)}
+    if choices is not None:
+        logs[f"{key}_choice"] = np.array([c for world in choices for c in world], np.int8)
+    if predicted is not None:
+        logs[f"{key}_predicted"] = np.array([e for world in predicted for e in world], np.float32)
+    np.savez(folder / "touchdowns.npz", **logs)

@@ -9,6 +9,7 @@ import pytest
 import torch
 from helpers import load_script
 
+from cassie_warp.planning.execute import FIXED_STEP, NO_CHOICE, NO_SAFE_STEP, PLANNED, SAFE_STEP
 from cassie_warp.td2td import GridSpec, TD2TDModel, TD2TDNet
 from cassie_warp.td2td.collect import CollectCfg, collect
 from cassie_warp.td2td.dataset import load_data
@@ -115,3 +116,16 @@ def test_planning_pipeline(tiny_checkpoint, tmp_path, capsys):
         kept = sum(max(0, int((rows[:, 0] == w).sum()) - skip) for w in (0, 1))
         assert kept == r["landings"]["touchdowns"]
         np.testing.assert_allclose(np.mean(outcome == 1), r["success"])
+        # How each target was chosen: none for the touchdowns before the first aimed one, then
+        # only what the controller can choose.
+        choice = logs[f"{key}_choice"]
+        assert choice.shape == (len(rows),)
+        for w in (0, 1):
+            assert np.all(choice[rows[:, 0] == w][:skip] == NO_CHOICE)
+        allowed = {"planner": {PLANNED, SAFE_STEP, NO_SAFE_STEP}, "greedy": {SAFE_STEP, NO_SAFE_STEP}}
+        assert set(np.unique(choice)) <= {NO_CHOICE} | allowed.get(r["controller"], {FIXED_STEP})
+        assert sum(b["touchdowns"] for b in r["landings"]["by_choice"]) <= kept
+        # A prediction wherever the map chose the command, none for the fixed steps.
+        predicted = logs[f"{key}_predicted"]
+        assert predicted.shape == (len(rows),)
+        assert np.array_equal(np.isfinite(predicted), ~np.isin(choice, [NO_CHOICE, FIXED_STEP]))

@@ -55,7 +55,13 @@ def test_planner_reports_no_path_across_a_missing_stone():
 def test_a_search_without_a_plan_keeps_its_deepest_safe_plan():
     from types import SimpleNamespace
 
-    from cassie_warp.planning.execute import PlannerController
+    from cassie_warp.planning.execute import NO_SAFE_STEP, PARTIAL_PLAN, PlannerController
+
+    class Fallback:
+        last_choice, last_error = NO_SAFE_STEP, 0.2
+
+        def __call__(self, *args):
+            return 9.0, 9.0
 
     # The third stone is missing: two safe steps onto stones 1 and 2, then nothing reaches on.
     stones = [square(*STANCE, 0.06)] + line(STANCE, 4)
@@ -70,11 +76,14 @@ def test_a_search_without_a_plan_keeps_its_deepest_safe_plan():
     assert e.value.partial is None
     # The controller walks the partial plan's first step only when asked to; else greedy's.
     field = SimpleNamespace(goal=stones[-1][:2], footholds=lambda: Footholds(stones))
-    for partial, expected in ((True, (np.hypot(*EASY), np.arctan2(EASY[1], EASY[0]))), (False, (9.0, 9.0))):
+    first = (np.hypot(*EASY), np.arctan2(EASY[1], EASY[0]))
+    for partial, expected, choice in ((True, first, PARTIAL_PLAN), (False, (9.0, 9.0), NO_SAFE_STEP)):
         ctl = PlannerController(toy(), replace(CFG, partial_plans=partial))
-        ctl.greedy = lambda *args: (9.0, 9.0)
+        ctl.greedy = Fallback()
         np.testing.assert_allclose(ctl(0, state, field), expected, atol=1e-9)
-        assert ctl.no_path == {0: 1}
+        assert ctl.no_path == {0: 1} and ctl.last_choice == choice
+        # The prediction of the command walked: the partial plan's first step (0 at the easy step), or the fallback's.
+        assert ctl.last_error == pytest.approx(0.0 if partial else 0.2, abs=1e-6)
 
 
 def test_the_controller_counts_searches_without_a_plan_per_world():
@@ -138,7 +147,16 @@ def test_alternate_plans_give_each_foot_its_own_steps_from_its_pending_target():
 
 def test_bad_planner_settings_are_refused():
     state = TouchdownState(toy_state(EASY), STANCE)
-    for bad in (dict(other_foot="both"), dict(max_steps=0), dict(beam=0), dict(threshold=0.0)):
+    bad_settings = (
+        dict(other_foot="both"),
+        dict(max_steps=0),
+        dict(beam=0),
+        dict(threshold=0.0),
+        dict(error_scale=0.0),
+        dict(min_margin=-0.01),
+        dict(change_weight=-1.0),
+    )
+    for bad in bad_settings:
         with pytest.raises(ValueError):
             search(state, [1.0, 0.0], Footholds([square(*STANCE, 0.06)]), toy(), replace(CFG, **bad))
 
@@ -247,17 +265,41 @@ def test_the_fallback_without_a_safe_command_can_keep_to_the_limits():
     # With no command within the limits at all, the choice is the unrestricted one.
     tiny = replace(cfg, max_change=0.001)
     assert GreedyController(toy(), tiny)(0, state, field) == GreedyController(toy(), replace(tiny, fallback_within_limits=False))(0, state, field)
+    # Ranked by margin alone, the unrestricted choice lands on the stone, its large error notwithstanding.
+    anywhere = replace(cfg, fallback_within_limits=False, fallback_rule="margin")
+    L, theta = GreedyController(toy(), anywhere)(0, state, field)
+    target = STANCE + L * np.array([np.cos(theta), np.sin(theta)])
+    assert field.footholds().margin(target[None])[0] > 0.05
+    with pytest.raises(ValueError):
+        search(state, field.goal, field.footholds(), toy(), replace(cfg, fallback_rule="nearest"))
 
 
-def test_a_safety_allowance_refuses_steps_whose_error_nearly_fills_the_margin():
-    # Centre landings have error 0 and margin 0.06 m: allowed under 0.05 m of safety, not 0.07 m.
+@pytest.mark.parametrize("setting", ["safety", "min_margin"])
+def test_a_safety_allowance_or_a_least_margin_refuses_targets_near_an_edge(setting):
+    # Centre landings have error 0 and margin 0.06 m: allowed under 0.05 m of safety or of least
+    # margin (whatever the error), not 0.07 m.
     stones = [square(*STANCE, 0.06)] + line(STANCE, 2)
     goal = STANCE + 2 * np.asarray(EASY)
     state = TouchdownState(toy_state(EASY), STANCE)
     exact = replace(CFG, margin_resolution=None)
-    assert len(search(state, goal, Footholds(stones), toy(), replace(exact, safety=0.05)).commands) == 2
+    assert len(search(state, goal, Footholds(stones), toy(), replace(exact, **{setting: 0.05})).commands) == 2
     with pytest.raises(NoPath):
-        search(state, goal, Footholds(stones), toy(), replace(exact, safety=0.07))
+        search(state, goal, Footholds(stones), toy(), replace(exact, **{setting: 0.07}))
+
+
+def test_a_scaled_error_lets_steps_through_that_the_map_calls_too_wide():
+    from cassie_warp.planning.planner import first_step_cells
+
+    # The stone's centre is the cell 0.1 m past the easy step (error 0.1 m) with margin 0.06 m.
+    centre = STANCE + np.asarray(EASY) + (0.1, 0.0)
+    fh = Footholds([square(*centre, 0.06)])
+    state = TouchdownState(toy_state(EASY), STANCE)
+    exact = replace(CFG, margin_resolution=None)
+    _, land, _, safe = first_step_cells(state, fh, toy(), exact)
+    _, _, _, scaled = first_step_cells(state, fh, toy(), replace(exact, error_scale=0.5))
+    at_centre = int(np.argmin(np.linalg.norm(land - centre, axis=1)))
+    assert not safe[at_centre] and scaled[at_centre]
+    assert np.all(scaled[safe]) and scaled.sum() > safe.sum()
 
 
 def test_alternate_steps_keep_each_foot_on_its_own_side():
@@ -347,6 +389,24 @@ def test_slack_weight_prefers_landings_near_a_stones_centre():
     by_error = search(state, goal, field, ConcaveModel(), cfg)
     by_slack = search(state, goal, field, ConcaveModel(), replace(cfg, slack_weight=1.0))
     assert field.margin(by_slack.targets)[0] > field.margin(by_error.targets)[0] + 0.05
+
+
+def test_change_weight_prefers_steps_near_the_walked_command():
+    # One step onto a goal platform: by error alone the toy's easy step (0.33 m) wins; weighing
+    # the change from the command the state walks (0.5 m straight ahead), a step near that one.
+    from cassie_warp.planning.models import WALKED_COMMAND
+
+    goal = np.array([0.45, 0.0])
+    field = Footholds([[0.0, 0.0, 0.1, 0.1], [0.5, 0.0, 0.3, 0.3]])
+    obs = toy_state(EASY)
+    obs[WALKED_COMMAND] = (0.5, 0.0)
+    state = TouchdownState(obs, np.zeros(2))
+    cfg = replace(CFG, threshold=0.3, goal_radius=0.2, max_steps=1, margin_resolution=None)
+    by_error = search(state, goal, field, toy(), cfg).targets[0]
+    by_change = search(state, goal, field, toy(), replace(cfg, change_weight=10.0)).targets[0]
+    walked = np.array([0.5, 0.0])
+    assert np.linalg.norm(by_error - EASY) < 0.03
+    assert np.linalg.norm(by_change - walked) < 0.04 < np.linalg.norm(by_error - walked)
 
 
 class ShortToy(LinearToyModel):
