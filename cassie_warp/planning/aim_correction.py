@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cassie_warp.planning.execute import step_offsets, target_widths
+from cassie_warp.planning.execute import LOG_SUFFIXES, step_offsets, target_widths
 from cassie_warp.td2td.grid import polar_to_cartesian, rotate
 
 FORMAT = "cassie_warp.planning.aim_correction/1"
@@ -161,7 +161,7 @@ def fit_aim_correction(cfg: AimFitCfg) -> dict:
             raise FileNotFoundError(f"no touchdowns.npz in {run} (tasks/plan.py evaluate writes it)")
         with np.load(path) as z:
             for key in z.files:
-                if not key.endswith(("_outcome", "_choice", "_predicted")) and key.split("_d")[0] in cfg.controllers:
+                if not key.endswith(LOG_SUFFIXES) and key.split("_d")[0] in cfg.controllers:
                     logs[f"{run}:{key}"] = z[key]
     aim = AimCorrection.fit(logs, cfg.skip, cfg.ridge)
     out = Path(cfg.out)

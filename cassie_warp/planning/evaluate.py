@@ -23,6 +23,7 @@ import numpy as np
 
 from cassie_warp.planning.aim_correction import AimCorrection, AimedController
 from cassie_warp.planning.execute import (
+    LOG_SUFFIXES,
     OUTCOMES,
     CrossingCfg,
     CrossingResult,
@@ -257,7 +258,7 @@ def read_crossings(run: Path) -> list[LoggedCrossing]:
     skip = first_aimed(int(config["crossing"]["warmup_touchdowns"]))
     out = []
     with np.load(log_path) as log:
-        for key in sorted(k for k in log.files if not k.endswith(("_outcome", "_choice", "_predicted"))):
+        for key in sorted(k for k in log.files if not k.endswith(LOG_SUFFIXES)):
             name, d, g = key.rsplit("_", 2)
             density, gap = float(d[1:]), float(g[1:])
             outcome = log[f"{key}_outcome"].astype(np.int64)

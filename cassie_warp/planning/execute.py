@@ -50,6 +50,9 @@ CHOICES = {
 }
 """A plan's first step; the one-step choice among the commands predicted safe, or with none safe
 the fallback; a partial plan's first step; a fixed rule's step."""
+LOG_SUFFIXES = ("_outcome", "_choice", "_predicted")
+"""Keys of an evaluation's ``touchdowns.npz`` beside each condition's rows: ``<key>`` plus one of
+these (``planning.evaluate``)."""
 
 
 @dataclass

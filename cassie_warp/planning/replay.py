@@ -16,6 +16,8 @@ import math
 
 import numpy as np
 
+from cassie_warp.planning.execute import NO_CHOICE
+
 
 def logged_walks(result, first_call: int, heading: float = 0.0) -> list[tuple[int, list[tuple[float, float]]]]:
     """Per world of ``result`` (an ``execute.CrossingResult``), the foot of its first call (0 left,
@@ -49,8 +51,8 @@ class ReplayController:
     command) once they run out."""
 
     name = "replay"
-    last_choice = -1
-    """execute.NO_CHOICE: replayed commands carry no choice of their own, nor a prediction."""
+    # Replayed commands carry no choice of their own, nor a prediction.
+    last_choice = NO_CHOICE
     last_error = float("nan")
 
     def __init__(self, commands: list[list[tuple[float, float]]]):
